@@ -1,0 +1,54 @@
+cmake_minimum_required(VERSION 3.22)
+project(nldo VERSION 0.1.0 DESCRIPTION "Nonlinear disturbance observer and computed-torque core" LANGUAGES CXX)
+
+# The core (lib/) is header-only C++17 and freestanding; everything else is host tooling.
+option(NLDO_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
+option(NLDO_BUILD_BENCHMARKS "Build the Google Benchmark programs" ${PROJECT_IS_TOP_LEVEL})
+option(NLDO_BUILD_HOST "Build host_sim and hal (host only)" ${PROJECT_IS_TOP_LEVEL})
+option(NLDO_SANITIZE "Build host code with ASan and UBSan" OFF)
+option(NLDO_WERROR "Treat warnings as errors" OFF)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+# Warnings and sanitizers for the project's own targets (not exported to consumers).
+add_library(nldo_build_flags INTERFACE)
+target_compile_options(nldo_build_flags INTERFACE
+  -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wcast-align -Wold-style-cast
+  -Wnull-dereference -Wdouble-promotion -Wformat=2 -Wimplicit-fallthrough
+  $<$<BOOL:${NLDO_WERROR}>:-Werror>)
+if(NLDO_SANITIZE)
+  target_compile_options(nldo_build_flags INTERFACE
+    -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  target_link_options(nldo_build_flags INTERFACE -fsanitize=address,undefined)
+endif()
+# Our own host targets also turn any Eigen heap allocation into an assertion failure.
+target_compile_definitions(nldo_build_flags INTERFACE EIGEN_NO_MALLOC)
+
+add_subdirectory(lib)
+
+if(NLDO_BUILD_HOST)
+  add_subdirectory(host_sim)
+endif()
+
+if(NLDO_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+# --- install and export: find_package(nldo CONFIG) + nldo::nldo -------------------------------
+install(TARGETS nldo EXPORT nldoTargets)
+install(DIRECTORY lib/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT nldoTargets NAMESPACE nldo:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/nldo)
+configure_package_config_file(cmake/nldoConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/nldoConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/nldo)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/nldoConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/nldoConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/nldoConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/nldo)

@@ -1,0 +1,23 @@
+# Packaging: nldo installs as a CMake package that a separate project can consume.
+#
+#   packaging.find_package_consumer
+#     run_consumer.cmake: fresh configure of the nldo source tree (NLDO_BUILD_TESTS=OFF,
+#     NLDO_BUILD_HOST=OFF, NLDO_BUILD_BENCHMARKS=OFF) into <build>/tests/packaging/work/nldo,
+#     cmake --install into .../work/prefix, then configure + build + run consumer/ with
+#     CMAKE_PREFIX_PATH set to that prefix only (package registries off); the consumer does
+#     find_package(nldo 0.1 CONFIG REQUIRED) and links nldo::nldo.
+
+set(make_program "")
+if(CMAKE_MAKE_PROGRAM)
+  set(make_program -DMAKE_PROGRAM=${CMAKE_MAKE_PROGRAM})
+endif()
+
+add_test(NAME packaging.find_package_consumer
+  COMMAND ${CMAKE_COMMAND}
+          -DNLDO_SOURCE_DIR=${PROJECT_SOURCE_DIR}
+          -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+          -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/work
+          -DGENERATOR=${CMAKE_GENERATOR} ${make_program}
+          -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/run_consumer.cmake)
+set_tests_properties(packaging.find_package_consumer PROPERTIES TIMEOUT 180)

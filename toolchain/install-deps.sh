@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Installs every Debian 12 package the nldo build and test suite need.
+# Idempotent and non-interactive; run as root (or it re-runs itself through sudo).
+# Usage: toolchain/install-deps.sh [--quiet]
+set -euo pipefail
+
+packages=(
+  # host build and tests
+  build-essential cmake ninja-build pkg-config
+  libeigen3-dev libgtest-dev libgmock-dev libbenchmark-dev
+  # reference dynamics for the side-by-side benchmark and agreement test
+  liborocos-kdl-dev
+  # Cortex-M cross build and emulator
+  gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib
+  binutils-arm-none-eabi qemu-system-arm
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#packages[@]} packages present"
+  exit 0
+fi
+
+if [ "$(id -u)" -ne 0 ]; then
+  exec sudo "$0" "$@"
+fi
+
+echo "install-deps: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+apt-get update -qq
+apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+echo "install-deps: done"
