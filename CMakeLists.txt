@@ -41,6 +41,11 @@ if(NLDO_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 
+# Benchmarks are measurements, not tests: built by the host-release preset, never run by ctest.
+if(NLDO_BUILD_BENCHMARKS)
+  add_subdirectory(tests/bench)
+endif()
+
 # --- install and export: find_package(nldo CONFIG) + nldo::nldo -------------------------------
 install(TARGETS nldo EXPORT nldoTargets)
 install(DIRECTORY lib/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
