@@ -1,0 +1,571 @@
+// The SCARA pick-and-place study of section 5 as a reusable function, plus the command-line
+// parser of nldo_scara_study (kept here so that tests can call it directly).
+//
+// Loop per sample k (period dt, default 1 ms): measure (optional encoder quantisation and
+// seeded Gaussian noise) -> JointController::step (computed torque (62), Kp = 2I, Kv = 1.5I,
+// u = tau_ctc - tau_d^, torque limits) -> the plant (StickSlipPlant: RK4, `substeps` >= 10 per
+// sample, ZOH torque, coupled stick-slip friction (63), payload (64)) advances one period.
+// Logged per sample: t, q (true), q_ref, tau_d (true: friction + J^T F as in (64), at the plant
+// state at t_k under the torque applied from t_k; for a stuck joint the friction is its holding
+// torque), tau_d^, u. RMS over 0 <= t <= T (errata) of q_ref - q (Table 3) and tau_d - tau_d^
+// (Table 4).
+//
+// Cases: kNone (CTC alone); kLiuPeng (kSeparateModel, M^ = diag(95.8 / K), N^ of the SCARA,
+// Y = y I, so L = Y M^-1 = (y / 95.8) K, = K at the paper's y); kNldo (kSharedModel, M^ = M of
+// the controller's SCARA model, Y = y I).
+//
+// Divergence: the run stops at the first sample where q or tau_d^ is non-finite or beyond its
+// bound, the controller reports a fault, or the plant state becomes non-finite; the result
+// carries the verdict, the time and a message, and no RMS values.
+#pragma once
+
+#include <algorithm>
+#include <cinttypes>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <functional>
+#include <limits>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "nldo/nldo.hpp"
+#include "nldo_sim/friction.hpp"
+#include "nldo_sim/payload.hpp"
+#include "nldo_sim/pick_and_place.hpp"
+
+namespace nldo::sim {
+
+enum class StudyCase : std::uint8_t { kNone, kLiuPeng, kNldo };
+
+inline const char* case_name(StudyCase c) {
+  switch (c) {
+    case StudyCase::kNone: return "none";
+    case StudyCase::kLiuPeng: return "liu-peng";
+    case StudyCase::kNldo: return "nldo";
+  }
+  return "unknown";
+}
+
+inline constexpr double kStudyPi = 3.14159265358979323846;
+
+// The paper's values (Tables 3 and 4).
+struct PaperTables {
+  static constexpr double kPosition[3][4] = {{9.11e-2, 2.38e-1, 5.92e-2, 3.29e-1},
+                                             {3.70e-2, 3.06e-2, 4.91e-3, 3.51e-2},
+                                             {3.39e-2, 2.14e-2, 3.89e-3, 2.87e-2}};
+  // Row 0 (no DOB) is not in the paper.
+  static constexpr double kDisturbance[3][4] = {{0, 0, 0, 0},
+                                                {2.85e-1, 1.61e-1, 9.74e-2, 1.31e-2},
+                                                {2.68e-1, 1.08e-1, 9.63e-2, 4.61e-3}};
+};
+
+struct StudyOptions {
+  StudyCase study_case = StudyCase::kNldo;
+  double period_s = 1e-3;       // controller/observer sample period
+  int substeps = 10;            // plant RK4 substeps per sample (>= 10: 10 kHz at 1 ms)
+  double duration_s = 10.0;     // T of (65); RMS over 0 <= t <= T
+  double settle_s = 0.0;        // extra simulated time after T (logged, not in the RMS)
+  double y = 95.8;              // Y = y I for both observers
+  double payload_n = 2.0;       // weight at the end effector, N
+  // Measurement: encoder quantisation (0 = off) of the positions, counts per revolution; the
+  // prismatic joint is taken on a screw of `prismatic_lead_m` metres per revolution.
+  double quantization_counts = 0.0;
+  double prismatic_lead_m = 0.01;
+  double noise_std = 0.0;           // Gaussian position noise, rad or m (before quantisation)
+  double velocity_noise_std = 0.0;  // Gaussian velocity noise, rad/s or m/s
+  std::uint64_t seed = 12345;       // fixed seed: runs are reproducible
+  Vec<double, 4> torque_limit = Vec<double, 4>::Constant(std::numeric_limits<double>::infinity());
+  // Plant lumped parameters p1..p5 = controller's x model_error(i) (1 = exact model).
+  Vec<double, 5> model_error = Vec<double, 5>::Ones();
+  bool friction = true;             // false: payload only (for tests)
+  double q_bound = 10.0;            // |q| beyond this (rad or m) = diverged
+  double tau_hat_bound = 1e4;       // |tau_d^| beyond this (N.m or N) = diverged
+  // Sampled-data instability detector. Above the limit dt lambda_max(Y M^-1) < 2 the loop
+  // rings at the Nyquist rate (tau_d^ alternating sample to sample); with stick-slip friction
+  // the growth is stopped by the friction nonlinearity in a bounded limit cycle (y = 120: about
+  // +-13 N.m on joint 4 while the true disturbance is 0.1-0.7 N.m), so |tau_d^| alone need not
+  // exceed any bound. The detector takes a_k = |tau^_k - 2 tau^_{k-1} + tau^_{k-2}| / 4 per
+  // joint (the amplitude of a (-1)^k component; 0 for anything slower), its RMS over a sliding
+  // window, and declares instability when that exceeds `ringing_bound` (0 disables).
+  double ringing_bound = 0.5;       // N.m or N
+  double ringing_window_s = 0.1;
+  bool keep_log = true;
+  std::function<void(double)> progress;  // called with the fraction done (host only)
+};
+
+struct SampleLog {
+  double t;
+  double q[4], q_ref[4], tau_d[4], tau_hat[4], u[4];
+};
+
+struct StudyResult {
+  StudyCase study_case = StudyCase::kNldo;
+  std::vector<SampleLog> log;
+  std::size_t samples = 0;
+  Vec<double, 4> rms_position = Vec<double, 4>::Zero();
+  Vec<double, 4> rms_disturbance = Vec<double, 4>::Zero();
+  Vec<double, 4> max_abs_u = Vec<double, 4>::Zero();
+  Vec<double, 4> max_ringing = Vec<double, 4>::Zero();  // max windowed Nyquist-rate RMS of tau_d^
+  bool stable = true;
+  double diverged_at_s = 0.0;
+  std::string message;  // empty when stable
+  std::uint64_t digest = 0;
+  std::uint32_t limited_steps = 0;
+  std::uint32_t faulted_steps = 0;
+  double stuck_fraction[4] = {0, 0, 0, 0};  // fraction of plant substeps each joint was stuck
+  std::uint64_t releases = 0, reversals = 0, fallback_solves = 0;
+};
+
+// 64-bit FNV-1a over the bytes of doubles (little-endian order of the IEEE bit pattern, so the
+// digest does not depend on the host's endianness).
+class Fnv1a64 {
+ public:
+  void add(double v) {
+    std::uint64_t bits;
+    std::memcpy(&bits, &v, sizeof bits);
+    for (int i = 0; i < 8; ++i) {
+      hash_ ^= (bits >> (8 * i)) & 0xffu;
+      hash_ *= 0x100000001b3ull;
+    }
+  }
+  std::uint64_t value() const { return hash_; }
+
+ private:
+  std::uint64_t hash_ = 0xcbf29ce484222325ull;
+};
+
+namespace detail {
+
+// Box-Muller on mt19937_64 (both fully specified), unlike std::normal_distribution whose
+// algorithm is implementation-defined: the same seed gives the same noise everywhere.
+class Gaussian {
+ public:
+  explicit Gaussian(std::uint64_t seed) : rng_(seed) {}
+  double next() {
+    if (has_spare_) {
+      has_spare_ = false;
+      return spare_;
+    }
+    const double u1 = (static_cast<double>(rng_() >> 11) + 1.0) * 0x1.0p-53;  // (0, 1]
+    const double u2 = static_cast<double>(rng_() >> 11) * 0x1.0p-53;          // [0, 1)
+    const double r = std::sqrt(-2.0 * std::log(u1));
+    spare_ = r * std::sin(2.0 * kStudyPi * u2);
+    has_spare_ = true;
+    return r * std::cos(2.0 * kStudyPi * u2);
+  }
+
+ private:
+  std::mt19937_64 rng_;
+  double spare_ = 0.0;
+  bool has_spare_ = false;
+};
+
+inline model::ScaraLumped scaled_lumped(const model::ScaraLumped& p, const Vec<double, 5>& s) {
+  model::ScaraLumped r = p;
+  r.p1 *= s(0);
+  r.p2 *= s(1);
+  r.p3 *= s(2);
+  r.p4 *= s(3);
+  r.p5 *= s(4);
+  return r;
+}
+
+inline std::string format_time(const char* what, double t) {
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "%s at t = %.3f s", what, t);
+  return buf;
+}
+
+template <class Controller>
+StudyResult run_loop(Controller& ctl, const model::Scara<double>& plant_model, const StudyOptions& o) {
+  using V4 = Vec<double, 4>;
+  StudyResult res;
+  res.study_case = o.study_case;
+  FrictionModel<4> friction = o.friction ? scara_friction_table2() : FrictionModel<4>{};
+  StickSlipPlant<model::Scara<double>> plant(plant_model, friction);
+  const V4 theta_final = (V4() << kStudyPi / 5, kStudyPi / 8, 0.01, kStudyPi / 6).finished();
+  const V4 wrench = scara_payload_wrench(o.payload_n);
+  auto external = [&](const V4& q) { return payload_torque(plant_model, q, wrench); };
+
+  Gaussian noise(o.seed);
+  V4 resolution = V4::Zero();
+  if (o.quantization_counts > 0.0) {
+    const double rev = 2.0 * kStudyPi / o.quantization_counts;
+    resolution << rev, rev, o.prismatic_lead_m / o.quantization_counts, rev;
+  }
+
+  const double dt = o.period_s;
+  const long n_rms = std::lround(o.duration_s / dt);               // samples 0..n_rms in the RMS
+  const long n_total = std::lround((o.duration_s + o.settle_s) / dt);
+  if (o.keep_log) res.log.reserve(static_cast<std::size_t>(n_total + 1));
+  V4 sum_e = V4::Zero(), sum_d = V4::Zero();
+  long n_in_rms = 0;
+  Fnv1a64 digest;
+  const long progress_every = n_total >= 10 ? n_total / 10 : 1;
+  // Nyquist-ringing detector state (see StudyOptions::ringing_bound).
+  const long ring_window = std::max(1L, std::lround(o.ringing_window_s / dt));
+  std::vector<V4> ring_sq(static_cast<std::size_t>(ring_window), V4::Zero());
+  V4 ring_sum = V4::Zero();
+  V4 th_prev1 = V4::Zero(), th_prev2 = V4::Zero();
+
+  for (long k = 0; k <= n_total; ++k) {
+    const double t = static_cast<double>(k) * dt;
+    const auto s = plant.state();
+    V4 qm = s.q, qdm = s.qd;
+    if (o.noise_std > 0.0)
+      for (int i = 0; i < 4; ++i) qm(i) += o.noise_std * noise.next();
+    if (o.velocity_noise_std > 0.0)
+      for (int i = 0; i < 4; ++i) qdm(i) += o.velocity_noise_std * noise.next();
+    if (o.quantization_counts > 0.0)
+      for (int i = 0; i < 4; ++i) qm(i) = std::round(qm(i) / resolution(i)) * resolution(i);
+
+    const control::Reference<double, 4> ref = pick_and_place<4>(theta_final, o.duration_s, t);
+    const auto out = ctl.step(qm, qdm, ref);
+    if (out.error != StepError::kNone) {
+      res.stable = false;
+      res.diverged_at_s = t;
+      res.message = format_time((std::string("controller fault (") + to_string(out.error) + ")").c_str(), t);
+      break;
+    }
+    bool bad = false;
+    for (int i = 0; i < 4; ++i)
+      if (!std::isfinite(out.tau_hat(i)) || std::fabs(out.tau_hat(i)) > o.tau_hat_bound) bad = true;
+    if (bad) {
+      res.stable = false;
+      res.diverged_at_s = t;
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "diverged: |tau_d^| exceeded %.3g at t = %.3f s", o.tau_hat_bound, t);
+      res.message = buf;
+      break;
+    }
+    if (o.ringing_bound > 0.0 && k >= 2) {
+      const V4 a = (out.tau_hat - 2.0 * th_prev1 + th_prev2).cwiseAbs() / 4.0;
+      V4& slot = ring_sq[static_cast<std::size_t>(k % ring_window)];
+      ring_sum += a.cwiseAbs2() - slot;
+      slot = a.cwiseAbs2();
+      res.max_ringing = res.max_ringing.cwiseMax((ring_sum.cwiseMax(0.0) / static_cast<double>(ring_window)).cwiseSqrt());
+      for (int i = 0; i < 4; ++i) {
+        if (res.max_ringing(i) > o.ringing_bound) {
+          res.stable = false;
+          res.diverged_at_s = t;
+          char buf[260];
+          std::snprintf(buf, sizeof buf,
+                        "sampled-data instability: tau_d^ of joint %d oscillates at the Nyquist rate "
+                        "(RMS %.3g > %.3g over %.3g s) at t = %.3f s; check dt*lambda_max(Y M^-1) < 2 "
+                        "(or the measurement noise)",
+                        i + 1, res.max_ringing(i), o.ringing_bound, o.ringing_window_s, t);
+          res.message = buf;
+          break;
+        }
+      }
+      if (!res.stable) break;
+    }
+    th_prev2 = th_prev1;
+    th_prev1 = out.tau_hat;
+    const V4 payload = external(s.q);
+    plant.advance(out.torque_command, dt, o.substeps, external);
+    const V4 tau_d = plant.interval_start_friction() + payload;
+
+    SampleLog row{};
+    row.t = t;
+    for (int i = 0; i < 4; ++i) {
+      row.q[i] = s.q(i);
+      row.q_ref[i] = ref.q(i);
+      row.tau_d[i] = tau_d(i);
+      row.tau_hat[i] = out.tau_hat(i);
+      row.u[i] = out.torque_command(i);
+    }
+    digest.add(row.t);
+    for (const double* a : {row.q, row.q_ref, row.tau_d, row.tau_hat, row.u})
+      for (int i = 0; i < 4; ++i) digest.add(a[i]);
+    if (o.keep_log) res.log.push_back(row);
+    ++res.samples;
+    res.max_abs_u = res.max_abs_u.cwiseMax(out.torque_command.cwiseAbs());
+    if (k <= n_rms) {
+      sum_e += (ref.q - s.q).cwiseAbs2();
+      sum_d += (tau_d - out.tau_hat).cwiseAbs2();
+      ++n_in_rms;
+    }
+
+    const auto& ns = plant.state();
+    bool plant_bad = false;
+    for (int i = 0; i < 4; ++i)
+      if (!std::isfinite(ns.q(i)) || !std::isfinite(ns.qd(i)) || std::fabs(ns.q(i)) > o.q_bound) plant_bad = true;
+    if (plant_bad) {
+      res.stable = false;
+      res.diverged_at_s = t + dt;
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "diverged: |q| exceeded %.3g (or the state became non-finite) at t = %.3f s",
+                    o.q_bound, t + dt);
+      res.message = buf;
+      break;
+    }
+    if (o.progress && (k % progress_every == 0 || k == n_total))
+      o.progress(static_cast<double>(k) / static_cast<double>(n_total > 0 ? n_total : 1));
+  }
+
+  res.digest = digest.value();
+  res.limited_steps = ctl.limiter().limited_steps();
+  res.faulted_steps = ctl.counters().faulted_steps;
+  const auto& st = plant.stats();
+  for (int i = 0; i < 4; ++i)
+    res.stuck_fraction[i] = st.substeps ? static_cast<double>(st.stuck_substeps[i]) / static_cast<double>(st.substeps) : 0.0;
+  res.releases = st.releases;
+  res.reversals = st.reversals;
+  res.fallback_solves = st.fallback_solves;
+  if (res.stable && n_in_rms > 0) {
+    res.rms_position = (sum_e / static_cast<double>(n_in_rms)).cwiseSqrt();
+    res.rms_disturbance = (sum_d / static_cast<double>(n_in_rms)).cwiseSqrt();
+  }
+  return res;
+}
+
+}  // namespace detail
+
+// Liu & Peng's published gain K (section 5) and the y it was derived with (errata).
+inline Vec<double, 4> liu_peng_k() { return (Vec<double, 4>() << 11.60, 38.17, 23.95, 159.67).finished(); }
+inline constexpr double kLiuPengY = 95.8;
+
+// Returns an empty string if the options are valid, else what is wrong.
+inline std::string validate(const StudyOptions& o) {
+  if (!(o.period_s > 0.0) || !std::isfinite(o.period_s) || o.period_s > 0.1) return "sample period must be in (0, 0.1] s";
+  if (o.substeps < 10 || o.substeps > 100000) return "plant substeps must be in [10, 100000]";
+  if (!(o.duration_s > 0.0) || !(o.duration_s <= 1e4)) return "duration must be in (0, 1e4] s";
+  if (!(o.settle_s >= 0.0) || !(o.settle_s <= 1e4)) return "settle time must be in [0, 1e4] s";
+  if (!(o.y > 0.0) || !std::isfinite(o.y)) return "y must be finite and > 0";
+  if (!(o.quantization_counts >= 0.0) || !std::isfinite(o.quantization_counts)) return "quantization counts must be >= 0";
+  if (!(o.noise_std >= 0.0) || !std::isfinite(o.noise_std)) return "noise std must be finite and >= 0";
+  if (!(o.ringing_bound >= 0.0) || !(o.ringing_window_s > 0.0)) return "ringing bound must be >= 0 and its window > 0";
+  if (!(o.velocity_noise_std >= 0.0) || !std::isfinite(o.velocity_noise_std)) return "velocity noise std must be finite and >= 0";
+  for (int i = 0; i < 5; ++i)
+    if (!(o.model_error(i) > 0.0) || !std::isfinite(o.model_error(i))) return "model error factors must be finite and > 0";
+  for (int i = 0; i < 4; ++i)
+    if (!(o.torque_limit(i) > 0.0)) return "torque limits must be > 0";
+  return "";
+}
+
+// Runs one case. Invalid options give an unstable result with the reason in `message`.
+template <class Scalar = double>
+StudyResult run_scara_study(const StudyOptions& o) {
+  static_assert(std::is_same_v<Scalar, double>, "the study is implemented for double only so far");
+  const std::string invalid = validate(o);
+  if (!invalid.empty()) {
+    StudyResult r;
+    r.study_case = o.study_case;
+    r.stable = false;
+    r.message = "invalid options: " + invalid;
+    return r;
+  }
+  const model::Scara<double> ctl_model;  // Table 2 nominal
+  const model::Scara<double> plant_model(detail::scaled_lumped(ctl_model.lumped_parameters(), o.model_error));
+
+  using Shared = control::JointController<model::Scara<double>>;
+  Shared::Config cfg;
+  cfg.gains.kp = Vec<double, 4>::Constant(2.0);
+  cfg.gains.kv = Vec<double, 4>::Constant(1.5);
+  cfg.torque_limit = o.torque_limit;
+  cfg.observer.y = observer::scalar_gain<4>(o.y);
+  cfg.observer.period_s = o.period_s;
+
+  if (o.study_case == StudyCase::kLiuPeng) {
+    using LpModel = model::ConstantInertia<double, 4, model::Scara<double>>;
+    const LpModel lp(observer::liu_peng_inertia<4>(liu_peng_k(), kLiuPengY), ctl_model);
+    using Lp = control::JointController<model::Scara<double>, LpModel>;
+    Lp ctl(ctl_model, &lp);
+    Lp::Config c;
+    c.gains = cfg.gains;
+    c.torque_limit = cfg.torque_limit;
+    c.observer = cfg.observer;
+    c.compensation = control::Compensation::kSeparateModel;
+    if (ctl.configure(c) != observer::ConfigError::kNone) {
+      StudyResult r;
+      r.stable = false;
+      r.message = "controller configuration rejected";
+      return r;
+    }
+    return detail::run_loop(ctl, plant_model, o);
+  }
+  Shared ctl(ctl_model);
+  cfg.compensation = o.study_case == StudyCase::kNone ? control::Compensation::kNone : control::Compensation::kSharedModel;
+  const observer::ConfigError ce = ctl.configure(cfg);
+  if (ce != observer::ConfigError::kNone) {
+    StudyResult r;
+    r.stable = false;
+    r.message = std::string("controller configuration rejected: ") + observer::to_string(ce);
+    return r;
+  }
+  return detail::run_loop(ctl, plant_model, o);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Command line of nldo_scara_study.
+
+struct CliOptions {
+  std::vector<StudyCase> cases{StudyCase::kNone, StudyCase::kLiuPeng, StudyCase::kNldo};
+  std::string out_dir = "out/scara";
+  StudyOptions study{};
+  bool help = false;
+};
+
+struct CliParse {
+  bool ok = true;
+  std::string error;  // set when !ok
+  CliOptions options;
+};
+
+inline const char* cli_usage() {
+  return "usage: nldo_scara_study [options]\n"
+         "The SCARA pick-and-place study of section 5 (computed torque Kp = 2I, Kv = 1.5I,\n"
+         "friction (63) with stick-slip, 2 N payload (64), T = 10 s). Prints Tables 3 and 4 next to\n"
+         "the paper's values; writes DIR/<case>.csv and DIR/summary.json.\n"
+         "\n"
+         "  --case none|liu-peng|nldo|all   which case(s) to run (default all)\n"
+         "  --out DIR                       output directory (default out/scara)\n"
+         "  --period-us US                  controller sample period in microseconds (default 1000)\n"
+         "  --substeps N                    plant RK4 substeps per sample, >= 10 (default 10)\n"
+         "  --y Y                           observer gain Y = Y*I (default 95.8)\n"
+         "  --duration S                    manoeuvre time T in s; RMS over 0..T (default 10)\n"
+         "  --settle S                      extra simulated time after T in s (default 0)\n"
+         "  --quantization-counts C         encoder counts per revolution (default 0 = off;\n"
+         "                                  the prismatic joint: a 10 mm/rev screw)\n"
+         "  --noise-std S                   position noise std, rad or m (default 0)\n"
+         "  --velocity-noise-std S          velocity noise std, rad/s or m/s (default 0)\n"
+         "  --seed N                        noise seed (default 12345)\n"
+         "  --model-error F[,F2,F3,F4,F5]   plant p1..p5 = controller's x F (default 1)\n"
+         "  --torque-limit L[,L2,L3,L4]     |u_i| limits in N.m / N (default none)\n"
+         "  --ringing-bound B               Nyquist-rate RMS of tau_d^ (N.m) over 0.1 s that counts as\n"
+         "                                  sampled-data instability (default 0.5; 0 = off)\n"
+         "  --help                          this text\n"
+         "Exit status: 0 ok, 2 bad option, 3 a case was unstable, 4 output could not be written.\n";
+}
+
+namespace detail {
+
+inline bool parse_double(const std::string& s, double& out) {
+  if (s.empty()) return false;
+  char* end = nullptr;
+  const double v = std::strtod(s.c_str(), &end);
+  if (end == nullptr || *end != '\0' || !std::isfinite(v)) return false;
+  out = v;
+  return true;
+}
+
+inline bool parse_list(const std::string& s, double* out, int max_n, int& n) {
+  n = 0;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = s.find(',', start);
+    const std::string item = s.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    if (n >= max_n || !parse_double(item, out[n])) return false;
+    ++n;
+    if (comma == std::string::npos) return true;
+    start = comma + 1;
+  }
+}
+
+}  // namespace detail
+
+inline CliParse parse_cli(int argc, const char* const* argv) {
+  CliParse r;
+  auto fail = [&](const std::string& msg) {
+    r.ok = false;
+    r.error = msg;
+    return r;
+  };
+  StudyOptions& s = r.options.study;
+  for (int i = 1; i < argc; ++i) {
+    std::string arg = argv[i];
+    std::string value;
+    bool has_value = false;
+    const std::size_t eq = arg.find('=');
+    if (arg.rfind("--", 0) == 0 && eq != std::string::npos) {
+      value = arg.substr(eq + 1);
+      arg = arg.substr(0, eq);
+      has_value = true;
+    }
+    if (arg == "--help" || arg == "-h") {
+      r.options.help = true;
+      continue;
+    }
+    static const char* const kWithValue[] = {"--case", "--out", "--period-us", "--substeps", "--y", "--duration",
+                                             "--settle", "--quantization-counts", "--noise-std",
+                                             "--velocity-noise-std", "--seed", "--model-error", "--torque-limit",
+                                             "--ringing-bound"};
+    bool known = false;
+    for (const char* k : kWithValue) known = known || arg == k;
+    if (!known) return fail("unknown option '" + arg + "'");
+    if (!has_value) {
+      if (i + 1 >= argc) return fail("option " + arg + " needs a value");
+      value = argv[++i];
+    }
+    double d = 0.0;
+    if (arg == "--case") {
+      if (value == "all") r.options.cases = {StudyCase::kNone, StudyCase::kLiuPeng, StudyCase::kNldo};
+      else if (value == "none") r.options.cases = {StudyCase::kNone};
+      else if (value == "liu-peng") r.options.cases = {StudyCase::kLiuPeng};
+      else if (value == "nldo") r.options.cases = {StudyCase::kNldo};
+      else return fail("--case must be none, liu-peng, nldo or all (got '" + value + "')");
+    } else if (arg == "--out") {
+      if (value.empty()) return fail("--out needs a directory");
+      r.options.out_dir = value;
+    } else if (arg == "--period-us") {
+      if (!detail::parse_double(value, d) || !(d > 0.0) || d > 1e5) return fail("--period-us must be a number in (0, 100000]");
+      s.period_s = d * 1e-6;
+    } else if (arg == "--substeps") {
+      if (!detail::parse_double(value, d) || d != std::floor(d) || d < 10 || d > 100000)
+        return fail("--substeps must be an integer in [10, 100000]");
+      s.substeps = static_cast<int>(d);
+    } else if (arg == "--y") {
+      if (!detail::parse_double(value, d) || !(d > 0.0)) return fail("--y must be a number > 0");
+      s.y = d;
+    } else if (arg == "--duration") {
+      if (!detail::parse_double(value, d) || !(d > 0.0) || d > 1e4) return fail("--duration must be in (0, 10000] s");
+      s.duration_s = d;
+    } else if (arg == "--settle") {
+      if (!detail::parse_double(value, d) || !(d >= 0.0) || d > 1e4) return fail("--settle must be in [0, 10000] s");
+      s.settle_s = d;
+    } else if (arg == "--quantization-counts") {
+      if (!detail::parse_double(value, d) || !(d >= 0.0) || d != std::floor(d) || d > 1e12)
+        return fail("--quantization-counts must be a non-negative integer");
+      s.quantization_counts = d;
+    } else if (arg == "--noise-std") {
+      if (!detail::parse_double(value, d) || !(d >= 0.0)) return fail("--noise-std must be a number >= 0");
+      s.noise_std = d;
+    } else if (arg == "--velocity-noise-std") {
+      if (!detail::parse_double(value, d) || !(d >= 0.0)) return fail("--velocity-noise-std must be a number >= 0");
+      s.velocity_noise_std = d;
+    } else if (arg == "--seed") {
+      if (!detail::parse_double(value, d) || d < 0 || d != std::floor(d) || d > 9.0e15)
+        return fail("--seed must be a non-negative integer");
+      s.seed = static_cast<std::uint64_t>(d);
+    } else if (arg == "--ringing-bound") {
+      if (!detail::parse_double(value, d) || !(d >= 0.0)) return fail("--ringing-bound must be a number >= 0");
+      s.ringing_bound = d;
+    } else if (arg == "--model-error") {
+      double v[5];
+      int n = 0;
+      if (!detail::parse_list(value, v, 5, n) || (n != 1 && n != 5)) return fail("--model-error takes 1 or 5 comma-separated factors");
+      for (int k = 0; k < 5; ++k) {
+        const double f = n == 1 ? v[0] : v[k];
+        if (!(f > 0.0)) return fail("--model-error factors must be > 0");
+        s.model_error(k) = f;
+      }
+    } else if (arg == "--torque-limit") {
+      double v[4];
+      int n = 0;
+      if (!detail::parse_list(value, v, 4, n) || (n != 1 && n != 4)) return fail("--torque-limit takes 1 or 4 comma-separated limits");
+      for (int k = 0; k < 4; ++k) {
+        const double f = n == 1 ? v[0] : v[k];
+        if (!(f > 0.0)) return fail("--torque-limit values must be > 0");
+        s.torque_limit(k) = f;
+      }
+    }
+  }
+  return r;
+}
+
+}  // namespace nldo::sim
