@@ -19,10 +19,8 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 
-#include "nldo/model/scara.hpp"
-// ==== EXTENSION POINT 1 (lead): once lib/include/nldo/nldo.hpp exists, include the umbrella
-// ==== here (it should subsume the model header above):
-// #include "nldo/nldo.hpp"
+#include "nldo/fixed.hpp"  // the Q type's Eigen integration precedes any Eigen use with Q
+#include "nldo/nldo.hpp"
 
 extern "C" void nldo_cross_write0(const char* text);                 // startup.cpp
 extern "C" void nldo_cross_write_u32(std::uint32_t value, int base);  // startup.cpp
@@ -119,13 +117,42 @@ int check_scara(Digest& digest, Scalar tolerance) {
   return failures;
 }
 
-// ==== EXTENSION POINT 2 (lead): observer and controller. Follow check_scara's pattern: build
-// ==== the objects for Scalar (float, double; later the Q type), run a few steps on volatile
-// ==== inputs, add the outputs to `digest`, and return the number of failed checks.
+// The whole SCARA control step (model terms, NLDO estimate, computed torque, limits, observer
+// update) for 200 samples on inputs derived from the volatile tables; every output's bit
+// pattern goes into the digest. Fails if any step faults or the estimate stays zero.
 template <class Scalar>
 int check_observer_and_controller(Digest& digest) {
-  (void)digest;
-  return 0;
+  using V = nldo::Vec<Scalar, 4>;
+  using Controller = nldo::control::JointController<nldo::model::Scara<Scalar>>;
+  static const nldo::model::Scara<Scalar> scara;  // constant-initialised data, no guard needed
+  static Controller ctl(scara);
+  typename Controller::Config cfg;
+  cfg.gains.kp = V::Constant(Scalar(2));
+  cfg.gains.kv = V::Constant(Scalar(1.5));
+  cfg.observer.y = nldo::observer::scalar_gain<4>(95.8);
+  cfg.torque_limit = V::Constant(Scalar(100));
+  int failures = 0;
+  if (ctl.configure(cfg) != nldo::observer::ConfigError::kNone) ++failures;
+  nldo::control::Reference<Scalar, 4> ref;
+  V q, qd;
+  for (int i = 0; i < 4; ++i) {
+    q(i) = Scalar(g_configurations[2][i] * 0.1);
+    qd(i) = Scalar(g_velocities[i] * 0.1);
+    ref.q(i) = Scalar(g_x_reference[i] * 0.01);
+  }
+  bool moved = false;
+  for (int k = 0; k < 200; ++k) {
+    const auto out = ctl.step(q, qd, ref);
+    if (out.error != nldo::StepError::kNone) ++failures;
+    for (int i = 0; i < 4; ++i) {
+      digest.add(out.torque_command(i));
+      digest.add(out.tau_hat(i));
+      if (!(out.tau_hat(i) == Scalar(0))) moved = true;
+    }
+    q(1) = q(1) + Scalar(0.001);  // walk q2 so the trigonometry changes every step
+  }
+  if (!moved) ++failures;
+  return failures;
 }
 
 void print_result(const char* name, int failures, const Digest& digest) {
@@ -156,6 +183,12 @@ int main() {
     Digest digest;
     const int f = check_scara<double>(digest, 1e-9) + check_observer_and_controller<double>(digest);
     print_result("nldo core link check, double", f, digest);
+    failures += f;
+  }
+  {
+    Digest digest;
+    const int f = check_observer_and_controller<nldo::fixed::Q<16>>(digest);
+    print_result("nldo core link check, Q16.16", f, digest);
     failures += f;
   }
   return failures;

@@ -25,6 +25,7 @@
 // fixed-point saturation anywhere in the step). Each failure is counted.
 #pragma once
 
+#include <Eigen/LU>  // determinant() in configure()
 #include <cstdint>
 
 #include "nldo/core/input_bounds.hpp"

@@ -1,0 +1,8 @@
+add_test(NAME lint.lib_is_freestanding
+  COMMAND ${CMAKE_COMMAND} -DDIR=${PROJECT_SOURCE_DIR}/lib -P ${CMAKE_CURRENT_SOURCE_DIR}/check_freestanding.cmake)
+# Teeth: the same check must fail on a planted violation.
+add_test(NAME lint.negative_control_is_caught
+  COMMAND ${CMAKE_COMMAND} -DDIR=${CMAKE_CURRENT_SOURCE_DIR}/bad_fixture -P ${CMAKE_CURRENT_SOURCE_DIR}/check_freestanding.cmake)
+# Each of the three planted lines must be reported (the exit code alone could fail for another reason).
+set_tests_properties(lint.negative_control_is_caught PROPERTIES
+  PASS_REGULAR_EXPRESSION "uses_heap.hpp:2:.*uses_heap.hpp:3:.*uses_heap.hpp:4:")
