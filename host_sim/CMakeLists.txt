@@ -7,3 +7,10 @@ target_link_libraries(nldo_sim INTERFACE nldo::nldo)
 # The SCARA pick-and-place study of section 5 (nldo_sim/scara_study.hpp) as a CLI.
 add_executable(nldo_scara_study apps/scara_study_main.cpp)
 target_link_libraries(nldo_scara_study PRIVATE nldo::sim nldo::nldo nldo_build_flags)
+
+# Each further study or tool owns a small CMake fragment beside this file.
+foreach(fragment phantom_study design_tool)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${fragment}.cmake)
+    include(${CMAKE_CURRENT_SOURCE_DIR}/${fragment}.cmake)
+  endif()
+endforeach()
