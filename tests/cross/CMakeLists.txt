@@ -89,3 +89,15 @@ foreach(cpu cortex-m3 cortex-m4f)
   set_tests_properties(cross.${cpu}.no_heap cross.${cpu}.negative_control cross.${cpu}.qemu
     PROPERTIES TIMEOUT 30 FIXTURES_REQUIRED cross_${cpu}_built)
 endforeach()
+
+# Bit-exactness across architectures: the same core_link_check.cpp on the host (x86-64, with
+# -ffp-contract=off from nldo::nldo) must print the same float, double and Q16.16 digests as
+# the Cortex-M3 and Cortex-M4F images under QEMU.
+add_executable(nldo_core_link_check_host core_link_check.cpp host_shim.cpp)
+target_link_libraries(nldo_core_link_check_host PRIVATE nldo::nldo nldo_build_flags)
+add_test(NAME cross.bit_exact_host_vs_cortex_m
+  COMMAND ${CMAKE_COMMAND} -DHOST=$<TARGET_FILE:nldo_core_link_check_host> -DQEMU=${NLDO_QEMU_SYSTEM_ARM}
+          "-DIMAGES=mps2-an385=${CMAKE_CURRENT_BINARY_DIR}/cortex-m3/core_link_check.elf;mps2-an386=${CMAKE_CURRENT_BINARY_DIR}/cortex-m4f/core_link_check.elf"
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_digests.cmake)
+set_tests_properties(cross.bit_exact_host_vs_cortex_m PROPERTIES
+  TIMEOUT 60 FIXTURES_REQUIRED "cross_cortex-m3_built;cross_cortex-m4f_built")

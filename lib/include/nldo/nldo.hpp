@@ -8,6 +8,7 @@
 #include "nldo/core/ldlt.hpp"
 #include "nldo/core/scalar.hpp"
 #include "nldo/core/status.hpp"
+#include "nldo/core/trig.hpp"
 #include "nldo/core/types.hpp"
 #include "nldo/model/constant_inertia.hpp"
 #include "nldo/model/dynamics_terms.hpp"

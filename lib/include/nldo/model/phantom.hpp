@@ -12,6 +12,7 @@
 #pragma once
 
 #include "nldo/core/scalar.hpp"
+#include "nldo/core/trig.hpp"
 #include "nldo/core/types.hpp"
 
 namespace nldo::model {
@@ -54,10 +55,9 @@ class Phantom {
   const PhantomParams& parameters() const { return params_; }
 
   void update_configuration(Data& d, const Vector& q) const {
-    using std::cos;
-    using std::sin;
-    d.s3 = sin(q(1));
-    d.c3 = cos(q(1));
+    const SinCosPair<Scalar> t3 = sin_cos(q(1));
+    d.s3 = t3.sin;
+    d.c3 = t3.cos;
     // Double-angle identities: one sin/cos pair per step.
     d.s23 = Scalar(2) * d.s3 * d.c3;
     d.c23 = d.c3 * d.c3 - d.s3 * d.s3;

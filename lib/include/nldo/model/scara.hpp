@@ -5,6 +5,7 @@
 #pragma once
 
 #include "nldo/core/scalar.hpp"
+#include "nldo/core/trig.hpp"
 #include "nldo/core/types.hpp"
 
 namespace nldo::model {
@@ -68,10 +69,9 @@ class Scara {
 
   // Fills data with sin/cos of q2; must precede mass_matrix / nonlinear_effects at a new q.
   void update_configuration(Data& data, const Vector& q) const {
-    using std::cos;
-    using std::sin;
-    data.c2 = cos(q(1));
-    data.s2 = sin(q(1));
+    const SinCosPair<Scalar> t2 = sin_cos(q(1));
+    data.c2 = t2.cos;
+    data.s2 = t2.sin;
   }
 
   void mass_matrix(const Data& d, Matrix& m) const {
@@ -108,10 +108,8 @@ class Scara {
 
   // Geometric Jacobian (61) in [vx, vy, vz, wz] with respect to the base frame.
   void jacobian(const Vector& q, Matrix& j) const {
-    using std::cos;
-    using std::sin;
-    const Scalar s1 = sin(q(0)), c1 = cos(q(0));
-    const Scalar s12 = sin(q(0) + q(1)), c12 = cos(q(0) + q(1));
+    const SinCosPair<Scalar> t1 = sin_cos(q(0)), t12 = sin_cos(Scalar(q(0) + q(1)));
+    const Scalar s1 = t1.sin, c1 = t1.cos, s12 = t12.sin, c12 = t12.cos;
     const Scalar zero(0), one(1);
     j << -a1_ * s1 - a2_ * s12, -a2_ * s12, zero, zero,
          a1_ * c1 + a2_ * c12, a2_ * c12, zero, zero,

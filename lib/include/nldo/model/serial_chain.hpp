@@ -25,6 +25,7 @@
 #include <cstdint>
 
 #include "nldo/core/scalar.hpp"
+#include "nldo/core/trig.hpp"
 #include "nldo/core/types.hpp"
 
 namespace nldo::model {
@@ -371,14 +372,13 @@ class SerialChain {
 
   // Link transforms for q; must precede every other call at a new q.
   void update_configuration(Data& d, const Vector& q) const {
-    using std::cos;
-    using std::sin;
     for (int i = 0; i < N; ++i) {
       const Joint& j = joints_[i];
       if (j.type == JointType::kRevolute) {
         const Scalar theta = j.theta0 + j.sign * q(i);
-        d.cos_theta[i] = cos(theta);
-        d.sin_theta[i] = sin(theta);
+        const SinCosPair<Scalar> t = sin_cos(theta);  // deterministic across targets
+        d.cos_theta[i] = t.cos;
+        d.sin_theta[i] = t.sin;
         d.origin[i] = j.origin0;
       } else {
         const Scalar dist = j.d0 + j.sign * q(i);
