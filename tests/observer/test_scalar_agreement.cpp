@@ -77,10 +77,11 @@ double replay_observer_max_error(const std::vector<Sample>& log) {
 //      and the add): 2.5 lsb per step. The slowest mode of the error recursion
 //      e+ = (I - dt Y M^-1) e contracts by dt y / sigma2 per step, so it accumulates to at most
 //      2.5 lsb * sigma2 / (dt y);
-//  (c) rounding in r = N^ - u - tau_d^ and in the solve: an offset in r enters as
-//      dt Y M^-1 dr, the same operator as the contraction, so each mode settles at dr / (1 - |m|)
-//      times its contraction h/lambda, i.e. dr for modes with 0 < m < 1 and dr / (1 - 0.67) for
-//      the ringing joint-4 mode (m = 1 - dt y / sigma1 = -0.67): at most 3.1 dr, with
+//  (c) rounding in r = N^ - u - tau_d^ and in the solve: an error dr in r enters z as
+//      dt Y M^-1 dr, i.e. mu dr per step in the mode of M^ with eigenvalue lambda, where
+//      mu = dt y / lambda and the mode's multiplier is 1 - mu. A bounded (worst-case
+//      alternating) injection settles at mu dr / (1 - |1 - mu|): dr for the modes with mu < 1,
+//      mu / (2 - mu) dr = 5.04 dr for the ringing joint-4 mode (mu = dt y / sigma1 = 1.669);
 //      dr <= y lsb/2 (qd quantisation inside tau_d^) + 8 lsb (products in N^, Y qd, subtraction);
 //  (d) the solve's relative error: M^ entries carry lsb/2, so M^-1 r has relative error up to
 //      cond(M^) lsb / (2 sigma1) = 261 * lsb / 0.115; times |w| dt y over the slow-mode
@@ -89,7 +90,8 @@ double q_observer_bound(double lsb, double y, double sigma1, double sigma2) {
   const double a = y * lsb / 2.0;
   const double b = 2.5 * lsb * sigma2 / (kDt * y);
   const double dr = y * lsb / 2.0 + 8.0 * lsb;
-  const double c = dr / (1.0 - std::fabs(1.0 - kDt * y / sigma1));
+  const double mu = kDt * y / sigma1;
+  const double c = dr * (mu > 1.0 ? mu / (2.0 - mu) : 1.0);
   return 2.0 * (a + b + c);
 }
 
