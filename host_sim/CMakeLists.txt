@@ -7,6 +7,8 @@ target_link_libraries(nldo_sim INTERFACE nldo::nldo)
 # The SCARA pick-and-place study of section 5 (nldo_sim/scara_study.hpp) as a CLI.
 add_executable(nldo_scara_study apps/scara_study_main.cpp)
 target_link_libraries(nldo_scara_study PRIVATE nldo::sim nldo::nldo nldo_build_flags)
+# The gnuplot script generator for figures 4-7 (host_sim/plot/scara_figures.hpp).
+target_include_directories(nldo_scara_study PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/plot)
 
 # Each further study or tool owns a small CMake fragment beside this file.
 foreach(fragment phantom_study design_tool)

@@ -13,6 +13,8 @@ packages=(
   # Cortex-M cross build and emulator
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib
   binutils-arm-none-eabi qemu-system-arm
+  # figures of the SCARA study (PNG through gnuplot's pngcairo terminal)
+  gnuplot-nox
 )
 
 missing=()

@@ -1,20 +1,34 @@
-// nldo_scara_study: the SCARA pick-and-place study of section 5 (see nldo_sim/scara_study.hpp).
+// nldo_scara_study: the SCARA pick-and-place study of section 5 (see nldo_sim/scara_study.hpp),
+// with the controller and observer in double, float and Q16.16 against the double plant, the
+// agreement of float and Q16.16 with double, and the figures 4-7 through gnuplot.
+#include <chrono>
 #include <cinttypes>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <string>
 #include <vector>
 
 #include "nldo_sim/scara_study.hpp"
+#include "scara_figures.hpp"  // host_sim/plot
 
 namespace {
 
 using nldo::sim::CliOptions;
 using nldo::sim::PaperTables;
+using nldo::sim::ScalarKind;
 using nldo::sim::StudyCase;
 using nldo::sim::StudyResult;
 
 int case_index(StudyCase c) { return static_cast<int>(c); }
+
+// <case>.csv for double (as before), <case>_float.csv, <case>_q16.csv.
+std::string csv_name(const StudyResult& r) {
+  std::string n = nldo::sim::case_name(r.study_case);
+  if (r.scalar != ScalarKind::kDouble) n += std::string("_") + nldo::sim::scalar_name(r.scalar);
+  return n + ".csv";
+}
 
 bool write_csv(const std::string& path, const StudyResult& r) {
   std::FILE* f = std::fopen(path.c_str(), "w");
@@ -55,12 +69,76 @@ std::string json_escape(const std::string& s) {
   return o;
 }
 
-bool write_summary(const std::string& path, const CliOptions& cli, const std::vector<StudyResult>& results) {
+// One case in every scalar that was run, with the agreement of each non-double run.
+struct CaseRuns {
+  StudyCase study_case = StudyCase::kNldo;
+  bool have[3] = {false, false, false};  // indexed by ScalarKind
+  StudyResult run[3];
+  double seconds[3] = {0, 0, 0};        // wall time of the run
+  nldo::sim::Agreement closed_loop[3];
+  nldo::sim::ReplayAgreement replay[3];
+};
+
+int sk(ScalarKind s) { return static_cast<int>(s); }
+
+void json_run(std::FILE* f, const StudyResult& r, double seconds, const char* indent) {
+  const int ci = case_index(r.study_case);
+  std::fprintf(f, "%s{\n%s  \"case\": \"%s\",\n%s  \"scalar\": \"%s\",\n", indent, indent,
+               nldo::sim::case_name(r.study_case), indent, nldo::sim::scalar_name(r.scalar));
+  std::fprintf(f, "%s  \"stable\": %s,\n", indent, r.stable ? "true" : "false");
+  if (r.stable) {
+    std::fprintf(f, "%s  \"diverged_at_s\": null,\n%s  \"message\": null,\n", indent, indent);
+    std::fprintf(f, "%s  \"rms_position_error\": ", indent);
+    json_vec(f, r.rms_position.data(), 4);
+    std::fprintf(f, ",\n%s  \"rms_disturbance_error\": ", indent);
+    json_vec(f, r.rms_disturbance.data(), 4);
+  } else {
+    std::fprintf(f, "%s  \"diverged_at_s\": %.17g,\n%s  \"message\": \"%s\",\n", indent, r.diverged_at_s, indent,
+                 json_escape(r.message).c_str());
+    std::fprintf(f, "%s  \"rms_position_error\": null,\n%s  \"rms_disturbance_error\": null", indent, indent);
+  }
+  std::fprintf(f, ",\n%s  \"paper_rms_position_error\": ", indent);
+  json_vec(f, PaperTables::kPosition[ci], 4);
+  std::fprintf(f, ",\n%s  \"paper_rms_disturbance_error\": ", indent);
+  if (r.study_case == StudyCase::kNone) std::fprintf(f, "null");
+  else json_vec(f, PaperTables::kDisturbance[ci], 4);
+  std::fprintf(f, ",\n%s  \"samples\": %zu,\n", indent, r.samples);
+  std::fprintf(f, "%s  \"wall_time_s\": %.4f,\n", indent, seconds);
+  std::fprintf(f, "%s  \"digest_fnv1a64\": \"%016" PRIx64 "\",\n", indent, r.digest);
+  std::fprintf(f, "%s  \"max_abs_u\": ", indent);
+  json_vec(f, r.max_abs_u.data(), 4);
+  std::fprintf(f, ",\n%s  \"max_nyquist_ringing\": ", indent);
+  json_vec(f, r.max_ringing.data(), 4);
+  std::fprintf(f, ",\n%s  \"torque_limited_steps\": %u,\n%s  \"faulted_steps\": %u,\n", indent, r.limited_steps,
+               indent, r.faulted_steps);
+  std::fprintf(f, "%s  \"fixed_point_events\": {\"saturations\": %u, \"divisions_by_zero\": %u, \"domain_errors\": %u, "
+                  "\"saturated_steps\": %u},\n",
+               indent, r.saturations, r.divisions_by_zero, r.domain_errors, r.saturated_steps);
+  std::fprintf(f, "%s  \"stuck_fraction\": ", indent);
+  json_vec(f, r.stuck_fraction, 4);
+  std::fprintf(f, ",\n%s  \"stick_releases\": %" PRIu64 ",\n%s  \"zero_crossings\": %" PRIu64
+                  ",\n%s  \"stick_slip_fallback_solves\": %" PRIu64 ",\n%s  \"csv\": \"%s\"\n",
+               indent, r.releases, indent, r.reversals, indent, r.fallback_solves, indent, csv_name(r).c_str());
+  std::fprintf(f, "%s}", indent);
+}
+
+void json_rel(std::FILE* f, const nldo::Vec<double, 4>& a, const nldo::Vec<double, 4>& ref) {
+  double v[4];
+  for (int i = 0; i < 4; ++i) v[i] = ref(i) != 0.0 ? (a(i) - ref(i)) / ref(i) : 0.0;
+  json_vec(f, v, 4);
+}
+
+bool write_summary(const std::string& path, const CliOptions& cli, const std::vector<CaseRuns>& cases,
+                   const std::vector<std::string>& figures) {
   std::FILE* f = std::fopen(path.c_str(), "w");
   if (f == nullptr) return false;
   const auto& s = cli.study;
   std::fprintf(f, "{\n  \"study\": \"SCARA pick-and-place, section 5\",\n");
-  std::fprintf(f, "  \"scalar\": \"double\",\n");
+  std::fprintf(f, "  \"scalars\": [");
+  for (std::size_t i = 0; i < cli.scalars.size(); ++i)
+    std::fprintf(f, "%s\"%s\"", i ? ", " : "", nldo::sim::scalar_name(cli.scalars[i]));
+  std::fprintf(f, "],\n  \"fixed_point_format\": \"Q16.16 (nldo::fixed::Q<16>)\",\n");
+  std::fprintf(f, "  \"plant_scalar\": \"double\",\n");
   std::fprintf(f, "  \"sample_period_s\": %.17g,\n  \"plant_substeps\": %d,\n", s.period_s, s.substeps);
   std::fprintf(f, "  \"y\": %.17g,\n  \"duration_s\": %.17g,\n  \"settle_s\": %.17g,\n", s.y, s.duration_s, s.settle_s);
   std::fprintf(f, "  \"quantization_counts\": %.17g,\n  \"noise_std\": %.17g,\n  \"velocity_noise_std\": %.17g,\n",
@@ -74,77 +152,178 @@ bool write_summary(const std::string& path, const CliOptions& cli, const std::ve
     else std::fprintf(f, "%snull", i ? ", " : "");
   }
   std::fprintf(f, "],\n  \"rms_window\": \"0 <= t <= duration_s\",\n  \"cases\": [\n");
-  for (std::size_t c = 0; c < results.size(); ++c) {
-    const StudyResult& r = results[c];
-    const int ci = case_index(r.study_case);
-    std::fprintf(f, "    {\n      \"case\": \"%s\",\n", nldo::sim::case_name(r.study_case));
-    std::fprintf(f, "      \"stable\": %s,\n", r.stable ? "true" : "false");
-    if (r.stable) {
-      std::fprintf(f, "      \"diverged_at_s\": null,\n      \"message\": null,\n");
-      std::fprintf(f, "      \"rms_position_error\": ");
-      json_vec(f, r.rms_position.data(), 4);
-      std::fprintf(f, ",\n      \"rms_disturbance_error\": ");
-      json_vec(f, r.rms_disturbance.data(), 4);
-    } else {
-      std::fprintf(f, "      \"diverged_at_s\": %.17g,\n      \"message\": \"%s\",\n", r.diverged_at_s,
-                   json_escape(r.message).c_str());
-      std::fprintf(f, "      \"rms_position_error\": null,\n      \"rms_disturbance_error\": null");
+  bool first = true;
+  for (const CaseRuns& c : cases)
+    for (int k = 0; k < 3; ++k) {
+      if (!c.have[k]) continue;
+      std::fprintf(f, "%s", first ? "" : ",\n");
+      first = false;
+      json_run(f, c.run[k], c.seconds[k], "    ");
     }
-    std::fprintf(f, ",\n      \"paper_rms_position_error\": ");
-    json_vec(f, PaperTables::kPosition[ci], 4);
-    std::fprintf(f, ",\n      \"paper_rms_disturbance_error\": ");
-    if (r.study_case == StudyCase::kNone) std::fprintf(f, "null");
-    else json_vec(f, PaperTables::kDisturbance[ci], 4);
-    std::fprintf(f, ",\n      \"samples\": %zu,\n", r.samples);
-    std::fprintf(f, "      \"digest_fnv1a64\": \"%016" PRIx64 "\",\n", r.digest);
-    std::fprintf(f, "      \"max_abs_u\": ");
-    json_vec(f, r.max_abs_u.data(), 4);
-    std::fprintf(f, ",\n      \"max_nyquist_ringing\": ");
-    json_vec(f, r.max_ringing.data(), 4);
-    std::fprintf(f, ",\n      \"torque_limited_steps\": %u,\n      \"faulted_steps\": %u,\n", r.limited_steps,
-                 r.faulted_steps);
-    std::fprintf(f, "      \"stuck_fraction\": ");
-    json_vec(f, r.stuck_fraction, 4);
-    std::fprintf(f, ",\n      \"stick_releases\": %" PRIu64 ",\n      \"zero_crossings\": %" PRIu64
-                    ",\n      \"stick_slip_fallback_solves\": %" PRIu64 ",\n      \"csv\": \"%s.csv\"\n",
-                 r.releases, r.reversals, r.fallback_solves, nldo::sim::case_name(r.study_case));
-    std::fprintf(f, "    }%s\n", c + 1 < results.size() ? "," : "");
-  }
-  std::fprintf(f, "  ]\n}\n");
+  std::fprintf(f, "\n  ],\n  \"agreement_with_double\": [\n");
+  first = true;
+  for (const CaseRuns& c : cases)
+    for (int k = 1; k < 3; ++k) {
+      if (!c.have[k] || !c.have[0]) continue;
+      const auto& a = c.closed_loop[k];
+      const auto& rp = c.replay[k];
+      const StudyResult& r = c.run[k];
+      const StudyResult& d = c.run[0];
+      std::fprintf(f, "%s    {\n      \"case\": \"%s\",\n      \"scalar\": \"%s\",\n", first ? "" : ",\n",
+                   nldo::sim::case_name(c.study_case), nldo::sim::scalar_name(r.scalar));
+      first = false;
+      std::fprintf(f, "      \"closed_loop\": {\n        \"samples_compared\": %zu,\n        \"complete\": %s,\n",
+                   a.samples, a.complete ? "true" : "false");
+      std::fprintf(f, "        \"max_abs_tau_hat_diff\": ");
+      json_vec(f, a.max_tau_hat_diff.data(), 4);
+      std::fprintf(f, ",\n        \"max_abs_u_diff\": ");
+      json_vec(f, a.max_u_diff.data(), 4);
+      std::fprintf(f, ",\n        \"max_abs_q_diff\": ");
+      json_vec(f, a.max_q_diff.data(), 4);
+      std::fprintf(f, "\n      },\n      \"replay\": {\n        \"samples\": %zu,\n        \"ok\": %s,\n", rp.samples,
+                   rp.ok ? "true" : "false");
+      std::fprintf(f, "        \"max_abs_tau_hat_diff\": ");
+      json_vec(f, rp.max_tau_hat_diff.data(), 4);
+      std::fprintf(f, ",\n        \"max_abs_u_diff\": ");
+      json_vec(f, rp.max_u_diff.data(), 4);
+      std::fprintf(f, "\n      }");
+      if (r.stable && d.stable) {
+        std::fprintf(f, ",\n      \"rms_position_error\": {\"double\": ");
+        json_vec(f, d.rms_position.data(), 4);
+        std::fprintf(f, ", \"%s\": ", nldo::sim::scalar_name(r.scalar));
+        json_vec(f, r.rms_position.data(), 4);
+        std::fprintf(f, ", \"relative_difference\": ");
+        json_rel(f, r.rms_position, d.rms_position);
+        std::fprintf(f, "},\n      \"rms_disturbance_error\": {\"double\": ");
+        json_vec(f, d.rms_disturbance.data(), 4);
+        std::fprintf(f, ", \"%s\": ", nldo::sim::scalar_name(r.scalar));
+        json_vec(f, r.rms_disturbance.data(), 4);
+        std::fprintf(f, ", \"relative_difference\": ");
+        json_rel(f, r.rms_disturbance, d.rms_disturbance);
+        std::fprintf(f, "}");
+      }
+      std::fprintf(f, "\n    }");
+    }
+  std::fprintf(f, "\n  ],\n  \"figures\": [");
+  for (std::size_t i = 0; i < figures.size(); ++i) std::fprintf(f, "%s\"%s\"", i ? ", " : "", figures[i].c_str());
+  std::fprintf(f, "]\n}\n");
   return std::fclose(f) == 0;
 }
 
-void print_tables(const std::vector<StudyResult>& results) {
+void print_table(const std::vector<CaseRuns>& cases, const CliOptions& cli, bool disturbance) {
   static const char* const kTitle[3] = {"no DOB", "Liu & Peng", "proposed NLDO"};
-  std::printf("\nTable 3: RMS position error over 0 <= t <= T (joints 1, 2, 4 in rad; joint 3 in m)\n");
-  std::printf("%-6s", "joint");
-  for (const auto& r : results) std::printf(" | %-14s %10s %10s", kTitle[case_index(r.study_case)], "sim", "paper");
+  if (disturbance)
+    std::printf("\nTable 4: RMS disturbance error tau_d - tau_d^ over 0 <= t <= T (N.m; joint 3 in N)\n");
+  else
+    std::printf("\nTable 3: RMS position error over 0 <= t <= T (joints 1, 2, 4 in rad; joint 3 in m)\n");
+  std::printf("%-6s", "");
+  for (const CaseRuns& c : cases) {
+    const int w = static_cast<int>(11 * (cli.scalars.size() + 1));
+    std::printf(" | %-*s", w - 1, kTitle[case_index(c.study_case)]);
+  }
+  std::printf("\n%-6s", "joint");
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    std::printf(" |");
+    for (const ScalarKind s : cli.scalars) std::printf(" %10s", nldo::sim::scalar_name(s));
+    std::printf(" %10s", "paper");
+  }
   std::printf("\n");
   for (int j = 0; j < 4; ++j) {
     std::printf("%-6d", j + 1);
-    for (const auto& r : results) {
-      if (r.stable) std::printf(" | %-14s %10.3e %10.3e", "", r.rms_position(j), PaperTables::kPosition[case_index(r.study_case)][j]);
-      else std::printf(" | %-14s %10s %10.3e", "", "unstable", PaperTables::kPosition[case_index(r.study_case)][j]);
+    for (const CaseRuns& c : cases) {
+      std::printf(" |");
+      for (const ScalarKind s : cli.scalars) {
+        const StudyResult& r = c.run[sk(s)];
+        if (!c.have[sk(s)]) std::printf(" %10s", "-");
+        else if (!r.stable) std::printf(" %10s", "unstable");
+        else std::printf(" %10.3e", disturbance ? r.rms_disturbance(j) : r.rms_position(j));
+      }
+      const int ci = case_index(c.study_case);
+      if (disturbance && c.study_case == StudyCase::kNone) std::printf(" %10s", "-");
+      else std::printf(" %10.3e", disturbance ? PaperTables::kDisturbance[ci][j] : PaperTables::kPosition[ci][j]);
     }
     std::printf("\n");
   }
-  std::printf("\nTable 4: RMS disturbance error tau_d - tau_d^ over 0 <= t <= T (N.m; joint 3 in N)\n");
-  std::printf("%-6s", "joint");
-  for (const auto& r : results) std::printf(" | %-14s %10s %10s", kTitle[case_index(r.study_case)], "sim", "paper");
-  std::printf("\n");
-  for (int j = 0; j < 4; ++j) {
-    std::printf("%-6d", j + 1);
-    for (const auto& r : results) {
-      const int ci = case_index(r.study_case);
-      char paper[16];
-      if (r.study_case == StudyCase::kNone) std::snprintf(paper, sizeof paper, "%10s", "-");
-      else std::snprintf(paper, sizeof paper, "%10.3e", PaperTables::kDisturbance[ci][j]);
-      if (r.stable) std::printf(" | %-14s %10.3e %s", "", r.rms_disturbance(j), paper);
-      else std::printf(" | %-14s %10s %s", "", "unstable", paper);
+  if (disturbance)
+    std::printf("(no DOB: tau_d^ = 0, so its Table 4 column is the RMS of tau_d itself; not in the paper)\n");
+}
+
+void print_agreement(const std::vector<CaseRuns>& cases) {
+  bool any = false;
+  for (const CaseRuns& c : cases)
+    for (int k = 1; k < 3; ++k) any = any || (c.have[k] && c.have[0]);
+  if (!any) return;
+  std::printf("\nAgreement with the double run, per joint 1..4 (N.m; joint 3 in N)\n");
+  std::printf("closed loop: max over the whole run of |x - x_double| (the plant feeds back);\n");
+  std::printf("replay: the controller in the scalar on the double run's inputs (arithmetic only)\n");
+  for (const CaseRuns& c : cases)
+    for (int k = 1; k < 3; ++k) {
+      if (!c.have[k] || !c.have[0]) continue;
+      const auto& a = c.closed_loop[k];
+      const auto& rp = c.replay[k];
+      std::printf("  %-8s %-6s closed loop max|dtau_d^| %9.2e %9.2e %9.2e %9.2e   max|du| %9.2e %9.2e %9.2e %9.2e%s\n",
+                  nldo::sim::case_name(c.study_case), nldo::sim::scalar_name(static_cast<ScalarKind>(k)),
+                  a.max_tau_hat_diff(0), a.max_tau_hat_diff(1), a.max_tau_hat_diff(2), a.max_tau_hat_diff(3),
+                  a.max_u_diff(0), a.max_u_diff(1), a.max_u_diff(2), a.max_u_diff(3),
+                  a.complete ? "" : "  (runs of different length)");
+      std::printf("  %-8s %-6s replay      max|dtau_d^| %9.2e %9.2e %9.2e %9.2e   max|du| %9.2e %9.2e %9.2e %9.2e%s\n",
+                  "", "", rp.max_tau_hat_diff(0), rp.max_tau_hat_diff(1), rp.max_tau_hat_diff(2),
+                  rp.max_tau_hat_diff(3), rp.max_u_diff(0), rp.max_u_diff(1), rp.max_u_diff(2), rp.max_u_diff(3),
+                  rp.ok ? "" : ("  (" + rp.message + ")").c_str());
     }
-    std::printf("\n");
+}
+
+std::string shell_quote(const std::string& s) {
+  std::string o = "'";
+  for (const char c : s) {
+    if (c == '\'') o += "'\\''";
+    else o += c;
   }
-  std::printf("(no DOB: tau_d^ = 0, so its Table 4 column is the RMS of tau_d itself; not in the paper)\n");
+  return o + "'";
+}
+
+// Writes DIR/scara_figures.gp and runs gnuplot on it. Returns the PNGs written (empty if
+// gnuplot is missing or failed, with a clear message; the study's exit status is not changed).
+std::vector<std::string> make_plots(const std::string& dir, const std::vector<CaseRuns>& cases,
+                                    const CliOptions& cli) {
+  std::vector<nldo::sim::plot::FigureSet> sets;
+  for (const ScalarKind s : cli.scalars) {
+    nldo::sim::plot::FigureSet fs;
+    fs.suffix = s == ScalarKind::kDouble ? "" : std::string("_") + nldo::sim::scalar_name(s);
+    fs.scalar_label = s == ScalarKind::kFixed ? "Q16.16" : nldo::sim::scalar_name(s);
+    for (const CaseRuns& c : cases) {
+      if (!c.have[sk(s)]) continue;
+      if (c.study_case == StudyCase::kNone) fs.has_none = true;
+      if (c.study_case == StudyCase::kLiuPeng) fs.has_liu_peng = true;
+      if (c.study_case == StudyCase::kNldo) fs.has_nldo = true;
+    }
+    sets.push_back(fs);
+  }
+  const std::string script = dir + "/scara_figures.gp";
+  std::FILE* f = std::fopen(script.c_str(), "w");
+  if (f == nullptr) {
+    std::fprintf(stderr, "nldo_scara_study: cannot write %s; no plots\n", script.c_str());
+    return {};
+  }
+  const std::string text = nldo::sim::plot::gnuplot_script(sets);
+  const bool written = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+  if (std::fclose(f) != 0 || !written) {
+    std::fprintf(stderr, "nldo_scara_study: cannot write %s; no plots\n", script.c_str());
+    return {};
+  }
+  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0) {
+    std::fprintf(stderr,
+                 "nldo_scara_study: gnuplot not found: NO PNG FIGURES were made (install the Debian package "
+                 "gnuplot-nox, e.g. toolchain/install-deps.sh, then run: cd %s && gnuplot scara_figures.gp)\n",
+                 shell_quote(dir).c_str());
+    return {};
+  }
+  const std::string cmd = "cd " + shell_quote(dir) + " && gnuplot scara_figures.gp";
+  if (std::system(cmd.c_str()) != 0) {
+    std::fprintf(stderr, "nldo_scara_study: gnuplot failed on %s: the PNG figures may be missing\n", script.c_str());
+    return {};
+  }
+  return nldo::sim::plot::figure_files(sets);
 }
 
 }  // namespace
@@ -172,38 +351,80 @@ int main(int argc, char** argv) {
     return 4;
   }
 
-  std::vector<StudyResult> results;
+  std::vector<CaseRuns> cases;
   bool all_stable = true;
+  std::size_t csv_files = 0;
   for (const StudyCase c : cli.cases) {
-    nldo::sim::StudyOptions o = cli.study;
-    o.study_case = c;
-    const char* name = nldo::sim::case_name(c);
-    o.progress = [name](double frac) {
-      std::fprintf(stderr, "\r[%s] %3.0f %%", name, 100.0 * frac);
-      if (frac >= 1.0) std::fprintf(stderr, "\n");
-    };
-    StudyResult r = nldo::sim::run_scara_study(o);
-    if (!r.stable) {
-      std::fprintf(stderr, "\n[%s] UNSTABLE: %s (simulation stopped; %zu samples logged)\n", name, r.message.c_str(),
-                   r.samples);
-      all_stable = false;
+    CaseRuns cr;
+    cr.study_case = c;
+    for (const ScalarKind s : cli.scalars) {  // double first (parse_cli guarantees it)
+      nldo::sim::StudyOptions o = cli.study;
+      o.study_case = c;
+      const std::string label = std::string(nldo::sim::case_name(c)) + "/" + nldo::sim::scalar_name(s);
+      o.progress = [label](double frac) {
+        std::fprintf(stderr, "\r[%s] %3.0f %%", label.c_str(), 100.0 * frac);
+        if (frac >= 1.0) std::fprintf(stderr, "\n");
+      };
+      const auto t0 = std::chrono::steady_clock::now();
+      StudyResult r = nldo::sim::run_scara_study(s, o);
+      cr.seconds[sk(s)] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      if (!r.stable) {
+        std::fprintf(stderr, "\n[%s] UNSTABLE: %s (simulation stopped; %zu samples logged)\n", label.c_str(),
+                     r.message.c_str(), r.samples);
+        all_stable = false;
+      }
+      if (r.saturations + r.divisions_by_zero + r.domain_errors != 0)
+        std::fprintf(stderr, "[%s] fixed-point events: %u saturations, %u divisions by zero, %u domain errors\n",
+                     label.c_str(), r.saturations, r.divisions_by_zero, r.domain_errors);
+      const std::string csv = cli.out_dir + "/" + csv_name(r);
+      if (!write_csv(csv, r)) {
+        std::fprintf(stderr, "nldo_scara_study: cannot write %s\n", csv.c_str());
+        return 4;
+      }
+      ++csv_files;
+      if (s != ScalarKind::kDouble && cr.have[0]) {
+        cr.closed_loop[sk(s)] = nldo::sim::compare_runs(cr.run[0], r);
+        cr.replay[sk(s)] = s == ScalarKind::kFloat
+                               ? nldo::sim::replay_against_log<float>(o, cr.run[0].log)
+                               : nldo::sim::replay_against_log<nldo::sim::StudyFixed>(o, cr.run[0].log);
+        r.log.clear();
+        r.log.shrink_to_fit();
+      }
+      cr.run[sk(s)] = std::move(r);
+      cr.have[sk(s)] = true;
     }
-    const std::string csv = cli.out_dir + "/" + name + ".csv";
-    if (!write_csv(csv, r)) {
-      std::fprintf(stderr, "nldo_scara_study: cannot write %s\n", csv.c_str());
-      return 4;
-    }
-    r.log.clear();
-    r.log.shrink_to_fit();
-    results.push_back(std::move(r));
+    cr.run[0].log.clear();
+    cr.run[0].log.shrink_to_fit();
+    cases.push_back(std::move(cr));
   }
-  print_tables(results);
+  print_table(cases, cli, false);
+  print_table(cases, cli, true);
+  print_agreement(cases);
+  std::printf("\nWall time per run (s; %.3g s simulated, plant RK4 at %.3g kHz):\n",
+              cli.study.duration_s + cli.study.settle_s, 1e-3 * cli.study.substeps / cli.study.period_s);
+  for (const CaseRuns& c : cases) {
+    std::printf("  %-8s", nldo::sim::case_name(c.study_case));
+    for (const ScalarKind s : cli.scalars)
+      if (c.have[sk(s)]) std::printf("  %s %.3f", nldo::sim::scalar_name(s), c.seconds[sk(s)]);
+    std::printf("\n");
+  }
+  for (const CaseRuns& c : cases)
+    if (c.have[sk(ScalarKind::kFixed)]) {
+      const StudyResult& r = c.run[sk(ScalarKind::kFixed)];
+      std::printf("Q16.16 %-8s: %u saturations, %u divisions by zero, %u domain errors; digest %016" PRIx64 "\n",
+                  nldo::sim::case_name(c.study_case), r.saturations, r.divisions_by_zero, r.domain_errors, r.digest);
+    }
+
+  std::vector<std::string> figures;
+  if (cli.plots) figures = make_plots(cli.out_dir, cases, cli);
   const std::string summary = cli.out_dir + "/summary.json";
-  if (!write_summary(summary, cli, results)) {
+  if (!write_summary(summary, cli, cases, figures)) {
     std::fprintf(stderr, "nldo_scara_study: cannot write %s\n", summary.c_str());
     return 4;
   }
-  std::printf("\nwrote %s and %zu CSV file(s) in %s\n", summary.c_str(), results.size(), cli.out_dir.c_str());
+  std::printf("\nwrote %s, %zu CSV file(s)", summary.c_str(), csv_files);
+  if (!figures.empty()) std::printf(", %zu PNG figure(s) (script scara_figures.gp)", figures.size());
+  std::printf(" in %s\n", cli.out_dir.c_str());
   if (!all_stable) {
     std::fprintf(stderr, "nldo_scara_study: at least one case was unstable (see above and %s)\n", summary.c_str());
     return 3;

@@ -14,6 +14,13 @@
 // Y = y I, so L = Y M^-1 = (y / 95.8) K, = K at the paper's y); kNldo (kSharedModel, M^ = M of
 // the controller's SCARA model, Y = y I).
 //
+// Scalars: the controller and observer run in `Scalar` (double, float or the fixed-point
+// StudyFixed = Q16.16); the plant, the friction, the reference generator and the log stay in
+// double. The measurement is converted to Scalar (round to nearest) at the controller input and
+// the torque command back to double (exact for Q, exact for float) at the plant input, as on
+// the target. The Q arithmetic counters are reset at the start of the loop and read at the end
+// (a saturation inside a step also makes the controller fault, which stops the run).
+//
 // Divergence: the run stops at the first sample where q or tau_d^ is non-finite or beyond its
 // bound, the controller reports a fault, or the plant state becomes non-finite; the result
 // carries the verdict, the time and a message, and no RMS values.
@@ -30,8 +37,10 @@
 #include <limits>
 #include <random>
 #include <string>
+#include <type_traits>
 #include <vector>
 
+#include "nldo/fixed.hpp"  // before nldo.hpp: Q must meet Eigen through q_eigen.hpp
 #include "nldo/nldo.hpp"
 #include "nldo_sim/friction.hpp"
 #include "nldo_sim/payload.hpp"
@@ -51,6 +60,33 @@ inline const char* case_name(StudyCase c) {
 }
 
 inline constexpr double kStudyPi = 3.14159265358979323846;
+
+// The fixed-point format of the study: Q16.16 (range +-32768, 1 LSB = 1.53e-5). Chosen because
+// the whole manoeuvre runs with zero saturations in it (the largest magnitude in the step is
+// Y qd, about 30, against 32768: three decades of headroom; see the test) and its resolution is
+// far below the encoder-level errors of the study. Q16.16 is also what the firmware benchmarks.
+using StudyFixed = fixed::Q<16>;
+
+enum class ScalarKind : std::uint8_t { kDouble, kFloat, kFixed };
+
+inline const char* scalar_name(ScalarKind s) {
+  switch (s) {
+    case ScalarKind::kDouble: return "double";
+    case ScalarKind::kFloat: return "float";
+    case ScalarKind::kFixed: return "q16";
+  }
+  return "unknown";
+}
+
+template <class Scalar>
+constexpr ScalarKind scalar_kind() {
+  if constexpr (std::is_same_v<Scalar, double>) return ScalarKind::kDouble;
+  else if constexpr (std::is_same_v<Scalar, float>) return ScalarKind::kFloat;
+  else {
+    static_assert(std::is_same_v<Scalar, StudyFixed>, "the study runs in double, float or StudyFixed");
+    return ScalarKind::kFixed;
+  }
+}
 
 // The paper's values (Tables 3 and 4).
 struct PaperTables {
@@ -100,10 +136,12 @@ struct StudyOptions {
 struct SampleLog {
   double t;
   double q[4], q_ref[4], tau_d[4], tau_hat[4], u[4];
+  double q_meas[4], qd_meas[4];  // what the controller was given (after noise/quantisation)
 };
 
 struct StudyResult {
   StudyCase study_case = StudyCase::kNldo;
+  ScalarKind scalar = ScalarKind::kDouble;
   std::vector<SampleLog> log;
   std::size_t samples = 0;
   Vec<double, 4> rms_position = Vec<double, 4>::Zero();
@@ -118,6 +156,9 @@ struct StudyResult {
   std::uint32_t faulted_steps = 0;
   double stuck_fraction[4] = {0, 0, 0, 0};  // fraction of plant substeps each joint was stuck
   std::uint64_t releases = 0, reversals = 0, fallback_solves = 0;
+  // Q arithmetic events during the loop (always 0 for double and float) and the controller's
+  // count of steps that saturated (each is also a fault).
+  std::uint32_t saturations = 0, divisions_by_zero = 0, domain_errors = 0, saturated_steps = 0;
 };
 
 // 64-bit FNV-1a over the bytes of doubles (little-endian order of the IEEE bit pattern, so the
@@ -183,8 +224,11 @@ inline std::string format_time(const char* what, double t) {
 template <class Controller>
 StudyResult run_loop(Controller& ctl, const model::Scara<double>& plant_model, const StudyOptions& o) {
   using V4 = Vec<double, 4>;
+  using S = typename Controller::Scalar;
+  using VS = Vec<S, 4>;
   StudyResult res;
   res.study_case = o.study_case;
+  res.scalar = scalar_kind<S>();
   FrictionModel<4> friction = o.friction ? scara_friction_table2() : FrictionModel<4>{};
   StickSlipPlant<model::Scara<double>> plant(plant_model, friction);
   const V4 theta_final = (V4() << kStudyPi / 5, kStudyPi / 8, 0.01, kStudyPi / 6).finished();
@@ -211,6 +255,7 @@ StudyResult run_loop(Controller& ctl, const model::Scara<double>& plant_model, c
   std::vector<V4> ring_sq(static_cast<std::size_t>(ring_window), V4::Zero());
   V4 ring_sum = V4::Zero();
   V4 th_prev1 = V4::Zero(), th_prev2 = V4::Zero();
+  if constexpr (fixed::is_q_v<S>) fixed::reset_counters();
 
   for (long k = 0; k <= n_total; ++k) {
     const double t = static_cast<double>(k) * dt;
@@ -224,7 +269,15 @@ StudyResult run_loop(Controller& ctl, const model::Scara<double>& plant_model, c
       for (int i = 0; i < 4; ++i) qm(i) = std::round(qm(i) / resolution(i)) * resolution(i);
 
     const control::Reference<double, 4> ref = pick_and_place<4>(theta_final, o.duration_s, t);
-    const auto out = ctl.step(qm, qdm, ref);
+    control::Reference<S, 4> ref_s;
+    ref_s.q = ref.q.template cast<S>();
+    ref_s.qd = ref.qd.template cast<S>();
+    ref_s.qdd = ref.qdd.template cast<S>();
+    const auto out_s = ctl.step(VS(qm.template cast<S>()), VS(qdm.template cast<S>()), ref_s);
+    struct {
+      V4 tau_hat, torque_command;
+      StepError error;
+    } const out{out_s.tau_hat.template cast<double>(), out_s.torque_command.template cast<double>(), out_s.error};
     if (out.error != StepError::kNone) {
       res.stable = false;
       res.diverged_at_s = t;
@@ -278,6 +331,8 @@ StudyResult run_loop(Controller& ctl, const model::Scara<double>& plant_model, c
       row.tau_d[i] = tau_d(i);
       row.tau_hat[i] = out.tau_hat(i);
       row.u[i] = out.torque_command(i);
+      row.q_meas[i] = qm(i);
+      row.qd_meas[i] = qdm(i);
     }
     digest.add(row.t);
     for (const double* a : {row.q, row.q_ref, row.tau_d, row.tau_hat, row.u})
@@ -311,6 +366,12 @@ StudyResult run_loop(Controller& ctl, const model::Scara<double>& plant_model, c
   res.digest = digest.value();
   res.limited_steps = ctl.limiter().limited_steps();
   res.faulted_steps = ctl.counters().faulted_steps;
+  res.saturated_steps = ctl.counters().saturated_steps;
+  if constexpr (fixed::is_q_v<S>) {
+    res.saturations = fixed::counters().saturations;
+    res.divisions_by_zero = fixed::counters().divisions_by_zero;
+    res.domain_errors = fixed::counters().domain_errors;
+  }
   const auto& st = plant.stats();
   for (int i = 0; i < 4; ++i)
     res.stuck_fraction[i] = st.substeps ? static_cast<double>(st.stuck_substeps[i]) / static_cast<double>(st.substeps) : 0.0;
@@ -348,57 +409,197 @@ inline std::string validate(const StudyOptions& o) {
   return "";
 }
 
-// Runs one case. Invalid options give an unstable result with the reason in `message`.
+namespace detail {
+
+// |u_i| limits in Scalar: an infinite limit (the default: none) becomes the largest value of
+// the scalar (for Q that is Q::highest(), set without a saturating conversion).
+template <class Scalar>
+Vec<Scalar, 4> limit_to(const Vec<double, 4>& limit) {
+  Vec<Scalar, 4> r;
+  for (int i = 0; i < 4; ++i)
+    r(i) = std::isfinite(limit(i)) ? from_double<Scalar>(limit(i)) : std::numeric_limits<Scalar>::max();
+  return r;
+}
+
+template <class Scalar>
+StudyResult config_failure(const StudyOptions& o, const std::string& message) {
+  StudyResult r;
+  r.study_case = o.study_case;
+  r.scalar = scalar_kind<Scalar>();
+  r.stable = false;
+  r.message = message;
+  return r;
+}
+
+}  // namespace detail
+
+// Runs one case with the controller and observer in Scalar (double, float or StudyFixed).
+// Invalid options give an unstable result with the reason in `message`.
 template <class Scalar = double>
 StudyResult run_scara_study(const StudyOptions& o) {
-  static_assert(std::is_same_v<Scalar, double>, "the study is implemented for double only so far");
   const std::string invalid = validate(o);
-  if (!invalid.empty()) {
-    StudyResult r;
-    r.study_case = o.study_case;
-    r.stable = false;
-    r.message = "invalid options: " + invalid;
-    return r;
-  }
-  const model::Scara<double> ctl_model;  // Table 2 nominal
-  const model::Scara<double> plant_model(detail::scaled_lumped(ctl_model.lumped_parameters(), o.model_error));
+  if (!invalid.empty()) return detail::config_failure<Scalar>(o, "invalid options: " + invalid);
+  const model::Scara<Scalar> ctl_model;  // Table 2 nominal
+  const model::Scara<double> nominal;
+  const model::Scara<double> plant_model(detail::scaled_lumped(nominal.lumped_parameters(), o.model_error));
 
-  using Shared = control::JointController<model::Scara<double>>;
-  Shared::Config cfg;
-  cfg.gains.kp = Vec<double, 4>::Constant(2.0);
-  cfg.gains.kv = Vec<double, 4>::Constant(1.5);
-  cfg.torque_limit = o.torque_limit;
+  using Shared = control::JointController<model::Scara<Scalar>>;
+  typename Shared::Config cfg;
+  cfg.gains.kp = Vec<double, 4>::Constant(2.0).template cast<Scalar>();
+  cfg.gains.kv = Vec<double, 4>::Constant(1.5).template cast<Scalar>();
+  cfg.torque_limit = detail::limit_to<Scalar>(o.torque_limit);
   cfg.observer.y = observer::scalar_gain<4>(o.y);
   cfg.observer.period_s = o.period_s;
 
   if (o.study_case == StudyCase::kLiuPeng) {
-    using LpModel = model::ConstantInertia<double, 4, model::Scara<double>>;
+    using LpModel = model::ConstantInertia<Scalar, 4, model::Scara<Scalar>>;
     const LpModel lp(observer::liu_peng_inertia<4>(liu_peng_k(), kLiuPengY), ctl_model);
-    using Lp = control::JointController<model::Scara<double>, LpModel>;
+    using Lp = control::JointController<model::Scara<Scalar>, LpModel>;
     Lp ctl(ctl_model, &lp);
-    Lp::Config c;
+    typename Lp::Config c;
     c.gains = cfg.gains;
     c.torque_limit = cfg.torque_limit;
     c.observer = cfg.observer;
     c.compensation = control::Compensation::kSeparateModel;
-    if (ctl.configure(c) != observer::ConfigError::kNone) {
-      StudyResult r;
-      r.stable = false;
-      r.message = "controller configuration rejected";
-      return r;
-    }
+    const observer::ConfigError ce = ctl.configure(c);
+    if (ce != observer::ConfigError::kNone)
+      return detail::config_failure<Scalar>(o, std::string("controller configuration rejected: ") + observer::to_string(ce));
     return detail::run_loop(ctl, plant_model, o);
   }
   Shared ctl(ctl_model);
   cfg.compensation = o.study_case == StudyCase::kNone ? control::Compensation::kNone : control::Compensation::kSharedModel;
   const observer::ConfigError ce = ctl.configure(cfg);
-  if (ce != observer::ConfigError::kNone) {
-    StudyResult r;
-    r.stable = false;
-    r.message = std::string("controller configuration rejected: ") + observer::to_string(ce);
-    return r;
-  }
+  if (ce != observer::ConfigError::kNone)
+    return detail::config_failure<Scalar>(o, std::string("controller configuration rejected: ") + observer::to_string(ce));
   return detail::run_loop(ctl, plant_model, o);
+}
+
+// The same, with the scalar chosen at run time.
+inline StudyResult run_scara_study(ScalarKind scalar, const StudyOptions& o) {
+  switch (scalar) {
+    case ScalarKind::kFloat: return run_scara_study<float>(o);
+    case ScalarKind::kFixed: return run_scara_study<StudyFixed>(o);
+    case ScalarKind::kDouble: break;
+  }
+  return run_scara_study<double>(o);
+}
+
+// Closed-loop agreement of a run in another scalar with the double run of the same case:
+// per joint, the largest |x - x_double| over the samples both runs logged. In the closed loop
+// the plant feeds back, so these include the divergence of the two trajectories, not only
+// the arithmetic error of one step (for that, see replay_against_log).
+struct Agreement {
+  StudyCase study_case = StudyCase::kNldo;
+  ScalarKind scalar = ScalarKind::kFloat;
+  std::size_t samples = 0;
+  bool complete = false;  // both runs logged the same number of samples
+  Vec<double, 4> max_tau_hat_diff = Vec<double, 4>::Zero();
+  Vec<double, 4> max_u_diff = Vec<double, 4>::Zero();
+  Vec<double, 4> max_q_diff = Vec<double, 4>::Zero();
+};
+
+inline Agreement compare_runs(const StudyResult& reference, const StudyResult& r) {
+  Agreement a;
+  a.study_case = r.study_case;
+  a.scalar = r.scalar;
+  a.samples = std::min(reference.log.size(), r.log.size());
+  a.complete = reference.log.size() == r.log.size() && !r.log.empty();
+  for (std::size_t k = 0; k < a.samples; ++k) {
+    const SampleLog& x = reference.log[k];
+    const SampleLog& y = r.log[k];
+    for (int i = 0; i < 4; ++i) {
+      a.max_tau_hat_diff(i) = std::fmax(a.max_tau_hat_diff(i), std::fabs(y.tau_hat[i] - x.tau_hat[i]));
+      a.max_u_diff(i) = std::fmax(a.max_u_diff(i), std::fabs(y.u[i] - x.u[i]));
+      a.max_q_diff(i) = std::fmax(a.max_q_diff(i), std::fabs(y.q[i] - x.q[i]));
+    }
+  }
+  return a;
+}
+
+// Per-sample replay: the controller's arithmetic in Scalar on exactly the inputs the double
+// run saw (its measured q, qd, the reference at t_k) with the observer fed the torque the double
+// run applied, compared with the double run's tau_d^ and u at each sample. The plant does not
+// feed back, so the difference is the arithmetic error alone and can be bounded from the
+// format's step (tests/sim/test_scara_study.cpp). Torque limits are not applied (the study's
+// default has none).
+struct ReplayAgreement {
+  std::size_t samples = 0;
+  Vec<double, 4> max_tau_hat_diff = Vec<double, 4>::Zero();
+  Vec<double, 4> max_u_diff = Vec<double, 4>::Zero();
+  Vec<double, 4> max_abs_qd = Vec<double, 4>::Zero();       // inputs seen (for the bound's premises)
+  Vec<double, 4> max_abs_tau_hat = Vec<double, 4>::Zero();
+  std::uint32_t saturations = 0;  // Q events during the replay
+  bool ok = true;
+  std::string message;
+};
+
+template <class Scalar>
+ReplayAgreement replay_against_log(const StudyOptions& o, const std::vector<SampleLog>& log) {
+  using VS = Vec<Scalar, 4>;
+  ReplayAgreement res;
+  const model::Scara<Scalar> m;
+  typename model::Scara<Scalar>::Data d{};
+  model::DynamicsTerms<Scalar, 4> terms{};
+  using LpModel = model::ConstantInertia<Scalar, 4, model::Scara<Scalar>>;
+  const LpModel lp(observer::liu_peng_inertia<4>(liu_peng_k(), kLiuPengY), m);
+  typename LpModel::Data dlp{};
+  model::DynamicsTerms<Scalar, 4> terms_lp{};
+  control::ComputedTorqueGains<Scalar, 4> gains;
+  gains.kp = Vec<double, 4>::Constant(2.0).template cast<Scalar>();
+  gains.kv = Vec<double, 4>::Constant(1.5).template cast<Scalar>();
+  observer::DisturbanceObserver<Scalar, 4> obs;
+  observer::ObserverConfig<4> oc;
+  oc.y = observer::scalar_gain<4>(o.y);
+  oc.period_s = o.period_s;
+  if (obs.configure(oc) != observer::ConfigError::kNone) {
+    res.ok = false;
+    res.message = "observer configuration rejected";
+    return res;
+  }
+  const Vec<double, 4> theta_final = (Vec<double, 4>() << kStudyPi / 5, kStudyPi / 8, 0.01, kStudyPi / 6).finished();
+  const bool compensate = o.study_case != StudyCase::kNone;
+  if constexpr (fixed::is_q_v<Scalar>) fixed::reset_counters();
+  for (const SampleLog& row : log) {
+    Vec<double, 4> qd_d, tau_log, u_log;
+    VS q, qd, u_applied;
+    for (int i = 0; i < 4; ++i) {
+      q(i) = from_double<Scalar>(row.q_meas[i]);
+      qd(i) = from_double<Scalar>(row.qd_meas[i]);
+      u_applied(i) = from_double<Scalar>(row.u[i]);
+      qd_d(i) = row.qd_meas[i];
+      tau_log(i) = row.tau_hat[i];
+      u_log(i) = row.u[i];
+    }
+    const control::Reference<double, 4> ref = pick_and_place<4>(theta_final, o.duration_s, row.t);
+    control::Reference<Scalar, 4> rs;
+    rs.q = ref.q.template cast<Scalar>();
+    rs.qd = ref.qd.template cast<Scalar>();
+    rs.qdd = ref.qdd.template cast<Scalar>();
+    model::compute_terms(m, d, q, qd, terms);
+    const VS tau_hat = compensate ? VS(obs.estimate(qd)) : VS(VS::Zero());
+    const VS u = control::computed_torque(terms, gains, rs, q, qd) - tau_hat;
+    const Vec<double, 4> tau_hat_d = tau_hat.template cast<double>(), u_d = u.template cast<double>();
+    res.max_tau_hat_diff = res.max_tau_hat_diff.cwiseMax((tau_hat_d - tau_log).cwiseAbs());
+    res.max_u_diff = res.max_u_diff.cwiseMax((u_d - u_log).cwiseAbs());
+    res.max_abs_qd = res.max_abs_qd.cwiseMax(qd_d.cwiseAbs());
+    res.max_abs_tau_hat = res.max_abs_tau_hat.cwiseMax(tau_log.cwiseAbs());
+    ++res.samples;
+    if (compensate) {
+      const model::DynamicsTerms<Scalar, 4>* ot = &terms;
+      if (o.study_case == StudyCase::kLiuPeng) {
+        model::compute_terms(lp, dlp, q, qd, terms_lp);
+        ot = &terms_lp;
+      }
+      const StepError e = obs.update(*ot, qd, u_applied);
+      if (e != StepError::kNone) {
+        res.ok = false;
+        res.message = detail::format_time((std::string("observer update failed (") + to_string(e) + ")").c_str(), row.t);
+        break;
+      }
+    }
+  }
+  if constexpr (fixed::is_q_v<Scalar>) res.saturations = fixed::counters().saturations;
+  return res;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -406,6 +607,10 @@ StudyResult run_scara_study(const StudyOptions& o) {
 
 struct CliOptions {
   std::vector<StudyCase> cases{StudyCase::kNone, StudyCase::kLiuPeng, StudyCase::kNldo};
+  // double first: it is the reference the other scalars are compared with (and is always run
+  // when another scalar is asked for).
+  std::vector<ScalarKind> scalars{ScalarKind::kDouble, ScalarKind::kFloat, ScalarKind::kFixed};
+  bool plots = true;
   std::string out_dir = "out/scara";
   StudyOptions study{};
   bool help = false;
@@ -421,9 +626,13 @@ inline const char* cli_usage() {
   return "usage: nldo_scara_study [options]\n"
          "The SCARA pick-and-place study of section 5 (computed torque Kp = 2I, Kv = 1.5I,\n"
          "friction (63) with stick-slip, 2 N payload (64), T = 10 s). Prints Tables 3 and 4 next to\n"
-         "the paper's values; writes DIR/<case>.csv and DIR/summary.json.\n"
+         "the paper's values for each scalar, and the agreement of float and Q16.16 with double;\n"
+         "writes DIR/<case>[_<scalar>].csv, DIR/summary.json and, through gnuplot, DIR/fig4..7*.png.\n"
          "\n"
          "  --case none|liu-peng|nldo|all   which case(s) to run (default all)\n"
+         "  --scalar double|float|q16|all   controller/observer scalar(s) (default all; the plant\n"
+         "                                  is double; double is always run as the reference)\n"
+         "  --no-plots                      do not write the gnuplot script nor run gnuplot\n"
          "  --out DIR                       output directory (default out/scara)\n"
          "  --period-us US                  controller sample period in microseconds (default 1000)\n"
          "  --substeps N                    plant RK4 substeps per sample, >= 10 (default 10)\n"
@@ -491,7 +700,11 @@ inline CliParse parse_cli(int argc, const char* const* argv) {
       r.options.help = true;
       continue;
     }
-    static const char* const kWithValue[] = {"--case", "--out", "--period-us", "--substeps", "--y", "--duration",
+    if (arg == "--no-plots" && !has_value) {
+      r.options.plots = false;
+      continue;
+    }
+    static const char* const kWithValue[] = {"--case", "--scalar", "--out", "--period-us", "--substeps", "--y", "--duration",
                                              "--settle", "--quantization-counts", "--noise-std",
                                              "--velocity-noise-std", "--seed", "--model-error", "--torque-limit",
                                              "--ringing-bound"};
@@ -509,6 +722,12 @@ inline CliParse parse_cli(int argc, const char* const* argv) {
       else if (value == "liu-peng") r.options.cases = {StudyCase::kLiuPeng};
       else if (value == "nldo") r.options.cases = {StudyCase::kNldo};
       else return fail("--case must be none, liu-peng, nldo or all (got '" + value + "')");
+    } else if (arg == "--scalar") {
+      if (value == "all") r.options.scalars = {ScalarKind::kDouble, ScalarKind::kFloat, ScalarKind::kFixed};
+      else if (value == "double") r.options.scalars = {ScalarKind::kDouble};
+      else if (value == "float") r.options.scalars = {ScalarKind::kDouble, ScalarKind::kFloat};
+      else if (value == "q16") r.options.scalars = {ScalarKind::kDouble, ScalarKind::kFixed};
+      else return fail("--scalar must be double, float, q16 or all (got '" + value + "')");
     } else if (arg == "--out") {
       if (value.empty()) return fail("--out needs a directory");
       r.options.out_dir = value;
