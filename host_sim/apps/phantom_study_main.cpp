@@ -46,36 +46,11 @@ bool write_csv(const std::string& path, const PhantomResult& r) {
   return std::fclose(f) == 0;
 }
 
-void json_num(std::FILE* f, double v) {
-  if (std::isfinite(v)) std::fprintf(f, "%.17g", v);
-  else std::fprintf(f, "null");
-}
 
-void json_vec(std::FILE* f, const double* v, int n) {
-  std::fprintf(f, "[");
-  for (int i = 0; i < n; ++i) {
-    if (i) std::fprintf(f, ", ");
-    json_num(f, v[i]);
-  }
-  std::fprintf(f, "]");
-}
 
-std::string json_escape(const std::string& s) {
-  std::string o;
-  for (const char c : s) {
-    if (c == '"' || c == '\\') {
-      o += '\\';
-      o += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", static_cast<unsigned>(static_cast<unsigned char>(c)));
-      o += buf;
-    } else {
-      o += c;
-    }
-  }
-  return o;
-}
+// Shared JSON writers (nldo_sim/study_io.hpp).
+void json_vec(std::FILE* f, const double* v, int n) { nldo::sim::json::vector(f, v, n); }
+std::string json_escape(const std::string& s) { return nldo::sim::json::escape(s); }
 
 struct CaseRuns {
   PhantomResult dbl;

@@ -46,28 +46,10 @@ bool write_csv(const std::string& path, const StudyResult& r) {
   return std::fclose(f) == 0;
 }
 
-void json_vec(std::FILE* f, const double* v, int n) {
-  std::fprintf(f, "[");
-  for (int i = 0; i < n; ++i) std::fprintf(f, "%s%.17g", i ? ", " : "", v[i]);
-  std::fprintf(f, "]");
-}
 
-std::string json_escape(const std::string& s) {
-  std::string o;
-  for (const char c : s) {
-    if (c == '"' || c == '\\') {
-      o += '\\';
-      o += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", static_cast<unsigned>(static_cast<unsigned char>(c)));
-      o += buf;
-    } else {
-      o += c;
-    }
-  }
-  return o;
-}
+// Shared JSON writers (nldo_sim/study_io.hpp).
+void json_vec(std::FILE* f, const double* v, int n) { nldo::sim::json::vector(f, v, n); }
+std::string json_escape(const std::string& s) { return nldo::sim::json::escape(s); }
 
 // One case in every scalar that was run, with the agreement of each non-double run.
 struct CaseRuns {

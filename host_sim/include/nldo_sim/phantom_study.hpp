@@ -89,6 +89,7 @@
 #include <vector>
 
 #include "nldo_sim/friction.hpp"
+#include "nldo_sim/study_io.hpp"
 
 namespace nldo::sim::phantom {
 
@@ -226,22 +227,6 @@ struct PhantomResult {
   model::PhantomParams plant_parameters{};
 };
 
-// 64-bit FNV-1a over the IEEE bit patterns (little-endian byte order), as in the SCARA study.
-class Fnv1a64 {
- public:
-  void add(double v) {
-    std::uint64_t bits;
-    std::memcpy(&bits, &v, sizeof bits);
-    for (int i = 0; i < 8; ++i) {
-      hash_ ^= (bits >> (8 * i)) & 0xffu;
-      hash_ *= 0x100000001b3ull;
-    }
-  }
-  std::uint64_t value() const { return hash_; }
-
- private:
-  std::uint64_t hash_ = 0xcbf29ce484222325ull;
-};
 
 // Largest real part of the eigenvalues of the 2x2 matrix a (all our Y M^-1 are diagonal, but
 // this does not assume it).
@@ -573,14 +558,7 @@ inline const char* cli_usage() {
 
 namespace detail {
 
-inline bool parse_double(const std::string& s, double& out) {
-  if (s.empty()) return false;
-  char* end = nullptr;
-  const double v = std::strtod(s.c_str(), &end);
-  if (end == nullptr || *end != '\0' || !std::isfinite(v)) return false;
-  out = v;
-  return true;
-}
+using cli::parse_double;
 
 }  // namespace detail
 

@@ -45,6 +45,7 @@
 #include "nldo_sim/friction.hpp"
 #include "nldo_sim/payload.hpp"
 #include "nldo_sim/pick_and_place.hpp"
+#include "nldo_sim/study_io.hpp"
 
 namespace nldo::sim {
 
@@ -161,23 +162,6 @@ struct StudyResult {
   std::uint32_t saturations = 0, divisions_by_zero = 0, domain_errors = 0, saturated_steps = 0;
 };
 
-// 64-bit FNV-1a over the bytes of doubles (little-endian order of the IEEE bit pattern, so the
-// digest does not depend on the host's endianness).
-class Fnv1a64 {
- public:
-  void add(double v) {
-    std::uint64_t bits;
-    std::memcpy(&bits, &v, sizeof bits);
-    for (int i = 0; i < 8; ++i) {
-      hash_ ^= (bits >> (8 * i)) & 0xffu;
-      hash_ *= 0x100000001b3ull;
-    }
-  }
-  std::uint64_t value() const { return hash_; }
-
- private:
-  std::uint64_t hash_ = 0xcbf29ce484222325ull;
-};
 
 namespace detail {
 
@@ -654,14 +638,7 @@ inline const char* cli_usage() {
 
 namespace detail {
 
-inline bool parse_double(const std::string& s, double& out) {
-  if (s.empty()) return false;
-  char* end = nullptr;
-  const double v = std::strtod(s.c_str(), &end);
-  if (end == nullptr || *end != '\0' || !std::isfinite(v)) return false;
-  out = v;
-  return true;
-}
+using cli::parse_double;
 
 inline bool parse_list(const std::string& s, double* out, int max_n, int& n) {
   n = 0;
