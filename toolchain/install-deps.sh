@@ -10,6 +10,8 @@ packages=(
   libeigen3-dev libgtest-dev libgmock-dev libbenchmark-dev
   # reference dynamics for the side-by-side benchmark and agreement test
   liborocos-kdl-dev
+  # the observer design tool (host_sim/design): CSDP (+ BLAS/LAPACK), JSON
+  libsdp-dev liblapack-dev libblas-dev nlohmann-json3-dev
   # Cortex-M cross build and emulator
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib
   binutils-arm-none-eabi qemu-system-arm

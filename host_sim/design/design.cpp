@@ -1,0 +1,503 @@
+// The design itself: spec, (58), the LMIs (50)/(54)/(51) on CSDP, checks of (29) and of the
+// sampled-data condition, fixed-point ranges.
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "design.hpp"
+
+namespace nldo_design {
+namespace {
+
+using json = nlohmann::json;
+
+[[noreturn]] void bad(const std::string& origin, const std::string& field, const std::string& what) {
+  throw DesignError(origin + ": field '" + field + "': " + what);
+}
+
+double num(const json& j, const std::string& key, const std::string& origin) {
+  const json& v = j.at(key);
+  if (!v.is_number()) bad(origin, key, "expected a number");
+  const double d = v.get<double>();
+  if (!std::isfinite(d)) bad(origin, key, "not finite");
+  return d;
+}
+
+VectorXd vec(const json& v, const std::string& field, int n, const std::string& origin) {
+  if (!v.is_array() || static_cast<int>(v.size()) != n)
+    bad(origin, field, "expected an array of " + std::to_string(n) + " numbers");
+  VectorXd out(n);
+  for (int i = 0; i < n; ++i) {
+    if (!v[static_cast<size_t>(i)].is_number()) bad(origin, field + "[" + std::to_string(i) + "]", "expected a number");
+    out(i) = v[static_cast<size_t>(i)].get<double>();
+    if (!std::isfinite(out(i))) bad(origin, field + "[" + std::to_string(i) + "]", "not finite");
+  }
+  return out;
+}
+
+double sym_min_eig(const MatrixXd& m) {
+  Eigen::SelfAdjointEigenSolver<MatrixXd> es(0.5 * (m + m.transpose()), Eigen::EigenvaluesOnly);
+  return es.eigenvalues()(0);
+}
+double spectral_norm(const MatrixXd& m) {
+  Eigen::JacobiSVD<MatrixXd> svd(m);
+  return svd.singularValues()(0);
+}
+
+}  // namespace
+
+const char* method_name(Method m) {
+  switch (m) {
+    case Method::kAnalytical: return "analytical";
+    case Method::kLmiMinGain: return "lmi_min_gain";
+    case Method::kLmiMaxRate: return "lmi_max_rate";
+    case Method::kLmiSampled: return "lmi_sampled";
+    case Method::kGiven: return "given";
+  }
+  return "?";
+}
+
+Spec parse_spec(const std::string& text, const std::string& origin, const Robot& robot) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw DesignError(origin + ": not valid JSON: " + e.what());
+  }
+  if (!j.is_object()) throw DesignError(origin + ": expected a JSON object");
+  const int n = robot.n;
+  Spec s;
+  if (!j.contains("method")) bad(origin, "method", "missing");
+  const std::string m = j.at("method").is_string() ? j.at("method").get<std::string>() : "";
+  if (m == "analytical") s.method = Method::kAnalytical;
+  else if (m == "lmi_min_gain") s.method = Method::kLmiMinGain;
+  else if (m == "lmi_max_rate") s.method = Method::kLmiMaxRate;
+  else if (m == "lmi_sampled") s.method = Method::kLmiSampled;
+  else if (m == "given") s.method = Method::kGiven;
+  else bad(origin, "method", "must be analytical, lmi_min_gain, lmi_max_rate, lmi_sampled or given");
+  if (!j.contains("sample_period_s")) bad(origin, "sample_period_s", "missing");
+  s.period_s = num(j, "sample_period_s", origin);
+  if (!(s.period_s > 0.0 && s.period_s <= 1.0)) bad(origin, "sample_period_s", "must be in (0, 1] s (a period, not a rate in Hz)");
+  const bool needs_beta = s.method != Method::kLmiMaxRate && s.method != Method::kGiven;
+  if (j.contains("beta")) s.beta = num(j, "beta", origin);
+  else if (needs_beta) bad(origin, "beta", "missing (minimum convergence rate, 1/s)");
+  if (!(s.beta > 0.0)) bad(origin, "beta", "must be > 0");
+  if (j.contains("nu")) {
+    s.nu = num(j, "nu", origin);
+    if (!(s.nu > 0.0)) bad(origin, "nu", "must be > 0");
+  } else if (s.method == Method::kLmiMaxRate) {
+    bad(origin, "nu", "missing (cap Y <= nu I of (54))");
+  }
+  s.q_min = robot.q_min;
+  s.q_max = robot.q_max;
+  s.qd_max = robot.qd_max;
+  if (j.contains("workspace")) {
+    const json& w = j.at("workspace");
+    if (!w.contains("q_min")) bad(origin, "workspace.q_min", "missing");
+    if (!w.contains("q_max")) bad(origin, "workspace.q_max", "missing");
+    s.q_min = vec(w.at("q_min"), "workspace.q_min", n, origin);
+    s.q_max = vec(w.at("q_max"), "workspace.q_max", n, origin);
+  }
+  for (int i = 0; i < n; ++i)
+    if (!(s.q_min(i) < s.q_max(i)))
+      bad(origin, "workspace.q_min[" + std::to_string(i) + "]", "empty workspace: q_min >= q_max");
+  if (j.contains("velocity_max")) s.qd_max = vec(j.at("velocity_max"), "velocity_max", n, origin);
+  for (int i = 0; i < n; ++i)
+    if (!(s.qd_max(i) > 0.0)) bad(origin, "velocity_max[" + std::to_string(i) + "]", "must be > 0");
+  s.disturbance_max = robot.tau_max;
+  if (j.contains("disturbance_max")) s.disturbance_max = vec(j.at("disturbance_max"), "disturbance_max", n, origin);
+  if (j.contains("grid_points")) {
+    s.grid_points = static_cast<long>(num(j, "grid_points", origin));
+    if (s.grid_points < 2 || s.grid_points > 5000000) bad(origin, "grid_points", "must be in [2, 5e6]");
+  }
+  if (j.contains("lmi_grid_points")) {
+    s.lmi_grid_points = static_cast<long>(num(j, "lmi_grid_points", origin));
+    if (s.lmi_grid_points < 2 || s.lmi_grid_points > 100000) bad(origin, "lmi_grid_points", "must be in [2, 1e5]");
+  }
+  if (j.contains("use_margin")) s.use_margin = j.at("use_margin").get<bool>();
+  if (j.contains("parameter_box")) s.parameter_box = j.at("parameter_box").get<bool>();
+  if (j.contains("kappa")) s.kappa = num(j, "kappa", origin);
+  if (j.contains("theta")) {
+    s.theta = num(j, "theta", origin);
+    if (!(s.theta > 0.0 && s.theta < 1.0)) bad(origin, "theta", "must be in (0, 1)");
+  }
+  if (j.contains("fixed_point_margin")) {
+    s.fixed_point_margin = num(j, "fixed_point_margin", origin);
+    if (!(s.fixed_point_margin >= 1.0)) bad(origin, "fixed_point_margin", "must be >= 1");
+  }
+  if (j.contains("y")) {
+    const json& y = j.at("y");
+    if (y.is_number()) {
+      s.y_given = y.get<double>() * MatrixXd::Identity(n, n);
+    } else if (y.is_array() && static_cast<int>(y.size()) == n) {
+      s.y_given.resize(n, n);
+      for (int r = 0; r < n; ++r) s.y_given.row(r) = vec(y[static_cast<size_t>(r)], "y[" + std::to_string(r) + "]", n, origin).transpose();
+    } else {
+      bad(origin, "y", "expected a number (Y = y I) or an n x n array");
+    }
+  } else if (s.method == Method::kGiven) {
+    bad(origin, "y", "missing (method given)");
+  }
+  // Computed torque for the range analysis: defaults are a project choice (stated in the report).
+  s.kp = VectorXd::Constant(n, 100.0);
+  s.kd = VectorXd::Constant(n, 20.0);
+  s.e_max = VectorXd::Constant(n, 0.1);
+  s.ed_max = s.qd_max;
+  s.qdd_max = 2.0 * s.qd_max;
+  if (j.contains("ctc")) {
+    const json& c = j.at("ctc");
+    if (c.contains("kp")) s.kp = vec(c.at("kp"), "ctc.kp", n, origin);
+    if (c.contains("kd")) s.kd = vec(c.at("kd"), "ctc.kd", n, origin);
+    if (c.contains("e_max")) s.e_max = vec(c.at("e_max"), "ctc.e_max", n, origin);
+    if (c.contains("ed_max")) s.ed_max = vec(c.at("ed_max"), "ctc.ed_max", n, origin);
+    if (c.contains("qdd_max")) s.qdd_max = vec(c.at("qdd_max"), "ctc.qdd_max", n, origin);
+  }
+  return s;
+}
+
+Spec load_spec(const std::string& path, const Robot& robot) {
+  std::ifstream f(path);
+  if (!f) throw DesignError(path + ": cannot open");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return parse_spec(ss.str(), path, robot);
+}
+
+double min_29(const MatrixXd& x, const std::vector<MatrixXd>& samples) {
+  double g = 1e300;
+  const MatrixXd base = x + x.transpose();
+  for (const MatrixXd& s : samples) g = std::min(g, sym_min_eig(base - x.transpose() * s * x));
+  return g;
+}
+
+namespace {
+
+// Variables: the upper triangle of the symmetric Y (column-major pairs i <= j), then one scalar.
+struct YVars {
+  int n;
+  int index(int i, int j) const {  // 1-based CSDP variable of Y_ij
+    if (i > j) std::swap(i, j);
+    return 1 + j * (j + 1) / 2 + i;
+  }
+  int count() const { return n * (n + 1) / 2; }
+};
+
+enum class Mode { kMinCap, kMinP };
+
+// For fixed s (scaled by u):
+//  kMinCap: min t  s.t. [[2Y - S_k, Y], [Y, c I]] >= 0 for every k, Y - sI >= 0, tI - Y >= 0,
+//           c = s^2 / (2 beta sigma2) (i.e. Gamma = (2 beta sigma2 / s^2) I).
+//  kMinP:   min p  s.t. [[2Y - S_k, Y], [Y, p I]] >= 0 for every k, Y - sI >= 0, nu I - Y >= 0.
+struct FixedS {
+  bool ok = false;
+  MatrixXd y;
+  double obj = 0;
+};
+
+FixedS solve_fixed_s(Mode mode, int n, double s, double c_or_nu, const std::vector<const MatrixXd*>& S) {
+  const YVars v{n};
+  Lmi lmi;
+  lmi.nvars = v.count() + 1;
+  const int extra = v.count() + 1;
+  lmi.c = VectorXd::Zero(lmi.nvars);
+  lmi.c(extra - 1) = 1.0;
+  for (const MatrixXd* sk : S) {
+    const int b = lmi.add_block(2 * n);
+    for (int i = 0; i < n; ++i)
+      for (int j = i; j < n; ++j) {
+        if ((*sk)(i, j) != 0.0) lmi.add(b, 0, i, j, -(*sk)(i, j));
+        lmi.add(b, v.index(i, j), i, j, 2.0);                    // 2Y
+        lmi.add(b, v.index(i, j), i, n + j, 1.0);                // Y (upper right)
+        if (i != j) lmi.add(b, v.index(i, j), j, n + i, 1.0);
+      }
+    for (int i = 0; i < n; ++i) {
+      if (mode == Mode::kMinCap) lmi.add(b, 0, n + i, n + i, c_or_nu);
+      else lmi.add(b, extra, n + i, n + i, 1.0);
+    }
+  }
+  const int lo = lmi.add_block(n);  // Y - s I
+  const int hi = lmi.add_block(n);  // t I - Y  or  nu I - Y
+  for (int i = 0; i < n; ++i) {
+    lmi.add(lo, 0, i, i, -s);
+    if (mode == Mode::kMinCap) lmi.add(hi, extra, i, i, 1.0);
+    else lmi.add(hi, 0, i, i, c_or_nu);
+    for (int j = i; j < n; ++j) {
+      lmi.add(lo, v.index(i, j), i, j, 1.0);
+      lmi.add(hi, v.index(i, j), i, j, -1.0);
+    }
+  }
+  const LmiResult r = solve_lmi(lmi);
+  FixedS out;
+  if (!r.ok) return out;
+  out.y.resize(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) out.y(i, j) = r.x(v.index(i, j) - 1);
+  out.obj = r.x(extra - 1);
+  // Accept only if the returned point satisfies the constraints to a small tolerance.
+  const double tol = 1e-6;
+  if (sym_min_eig(out.y) < s - tol) return out;
+  for (const MatrixXd* sk : S) {
+    MatrixXd blk(2 * n, 2 * n);
+    blk << 2.0 * out.y - *sk, out.y, out.y,
+        (mode == Mode::kMinCap ? c_or_nu : out.obj) * MatrixXd::Identity(n, n);
+    if (sym_min_eig(blk) < -tol) return out;
+  }
+  out.ok = true;
+  return out;
+}
+
+// Golden-section search over s in [lo, hi] for the smallest objective f(s) (+inf if infeasible).
+template <class F>
+double golden(double lo, double hi, int iters, F&& f) {
+  const double r = 0.5 * (std::sqrt(5.0) - 1.0);
+  double a = lo, b = hi;
+  double c = b - r * (b - a), d = a + r * (b - a);
+  double fc = f(c), fd = f(d);
+  for (int i = 0; i < iters; ++i) {
+    if (fc < fd) {
+      b = d; d = c; fd = fc; c = b - r * (b - a); fc = f(c);
+    } else {
+      a = c; c = d; fc = fd; d = a + r * (b - a); fd = f(d);
+    }
+  }
+  return fc < fd ? c : d;
+}
+
+}  // namespace
+
+Design design_observer(const std::vector<std::unique_ptr<DynModel>>& models, const Robot& robot,
+                       const Spec& spec, const Bounds& b) {
+  const int n = robot.n;
+  const double sigma1 = spec.use_margin ? b.sigma1.bound : b.sigma1.sampled;
+  const double sigma2 = spec.use_margin ? b.sigma2.bound : b.sigma2.sampled;
+  const double zeta = spec.use_margin ? b.zeta.bound : b.zeta.sampled;
+  if (!(sigma1 > 0.0)) {
+    std::ostringstream os;
+    os << "M^ is not positive definite on the workspace: min lambda(M^) = " << b.sigma1.sampled << " (bound "
+       << b.sigma1.bound << ") at q = [" << b.sigma1.arg.transpose()
+       << "]: restrict the workspace (spec field 'workspace')";
+    throw DesignError(os.str());
+  }
+  Design d;
+  d.method = spec.method;
+  d.analytical_y = 0.5 * (zeta + 2.0 * spec.beta * sigma2);
+  const double u = d.analytical_y;  // scale: the LMIs are solved in units of (58)'s y
+  const std::vector<MatrixXd> uniform = {zeta * MatrixXd::Identity(n, n)};
+  SampleSet design_set;
+  const std::vector<MatrixXd>* S = &uniform;
+  if (spec.method == Method::kLmiSampled) {
+    design_set = sample_mdot(models, b, spec.q_min, spec.q_max, spec.qd_max, spec.lmi_grid_points);
+    S = &design_set.mats;
+  }
+  std::vector<MatrixXd> Ss;  // scaled
+  for (const MatrixXd& m : *S) Ss.push_back(m / u);
+
+  if (spec.method == Method::kAnalytical) {
+    if (spec.nu > 0.0 && d.analytical_y > spec.nu) {
+      std::ostringstream os;
+      os << "(58) gives y = " << d.analytical_y << " > cap nu = " << spec.nu << ": rate beta = " << spec.beta
+         << " is not reachable with Y = y I under the cap";
+      throw DesignError(os.str());
+    }
+    d.y = d.analytical_y * MatrixXd::Identity(n, n);
+    d.s = d.analytical_y;
+    d.gamma_scalar = 2.0 * spec.beta * sigma2 / (d.s * d.s);  // (55)
+  } else if (spec.method == Method::kGiven) {
+    d.y = spec.y_given;
+    if (std::abs(d.y.determinant()) < 1e-300) throw DesignError("given Y is singular");
+    d.s = 0;
+  } else if (spec.method == Method::kLmiMinGain || spec.method == Method::kLmiSampled) {
+    // Active-set (cutting-plane) loop for the sampled LMI: solve with a few samples, check all.
+    std::vector<size_t> active;
+    if (spec.method == Method::kLmiSampled) {
+      std::vector<std::pair<double, size_t>> order;
+      for (size_t k = 0; k < Ss.size(); ++k) {
+        Eigen::SelfAdjointEigenSolver<MatrixXd> es(Ss[k], Eigen::EigenvaluesOnly);
+        order.push_back({-es.eigenvalues()(n - 1), k});
+      }
+      std::sort(order.begin(), order.end());
+      for (size_t k = 0; k < std::min<size_t>(16, order.size()); ++k) active.push_back(order[k].second);
+    } else {
+      active.push_back(0);
+    }
+    const double bs2 = 2.0 * spec.beta * sigma2 / u;  // scaled 2 beta sigma2
+    for (int round = 0; round < 30; ++round) {
+      std::vector<const MatrixXd*> A;
+      for (size_t k : active) A.push_back(&Ss[k]);
+      auto t_of = [&](double s) {
+        ++d.lmi_solves;
+        const FixedS r = solve_fixed_s(Mode::kMinCap, n, s, s * s / bs2, A);
+        return r.ok ? r.obj : 1e300;
+      };
+      // s >= beta sigma2 is necessary (see README); (58)'s y is feasible (S_k <= zeta I).
+      const double s_best = golden(bs2 / 2.0, 1.02, 32, t_of);
+      FixedS best = solve_fixed_s(Mode::kMinCap, n, s_best, s_best * s_best / bs2, A);
+      ++d.lmi_solves;
+      if (!best.ok) {
+        best = solve_fixed_s(Mode::kMinCap, n, 1.02, 1.02 * 1.02 / bs2, A);
+        if (!best.ok) throw DesignError("LMI (50) with the rate condition is infeasible or CSDP failed");
+        d.s = 1.02 * u;
+      } else {
+        d.s = s_best * u;
+      }
+      d.y = best.y * u;
+      d.gamma_scalar = 2.0 * spec.beta * sigma2 / (d.s * d.s);
+      d.cut_rounds = round + 1;
+      if (spec.method != Method::kLmiSampled) break;
+      // Check (51) at every design sample; add the most violated.
+      std::vector<std::pair<double, size_t>> viol;
+      const MatrixXd yy = d.y.transpose() * d.y;
+      for (size_t k = 0; k < S->size(); ++k) {
+        const double e = sym_min_eig(2.0 * d.y - (*S)[k] - d.gamma_scalar * yy) / u;
+        // same tolerance as the acceptance check of solve_fixed_s; active samples are skipped
+        if (e < -1e-6 && std::find(active.begin(), active.end(), k) == active.end()) viol.push_back({e, k});
+      }
+      if (std::getenv("NLDO_DESIGN_DEBUG") != nullptr)
+        std::fprintf(stderr, "round %d: active %zu, violated %zu (worst %g), s %g\n", round, active.size(),
+                     viol.size(), viol.empty() ? 0.0 : viol.front().first, d.s);
+      if (viol.empty()) break;
+      std::sort(viol.begin(), viol.end());
+      for (size_t k = 0; k < std::min<size_t>(16, viol.size()); ++k) active.push_back(viol[k].second);
+      if (round == 29) throw DesignError("sampled LMI: cutting-plane loop did not converge");
+    }
+    d.lmi_samples = static_cast<long>(S->size());
+  } else {  // kLmiMaxRate
+    const double nu = spec.nu / u;
+    std::vector<const MatrixXd*> A = {&Ss[0]};
+    auto neg_rate = [&](double s) {
+      ++d.lmi_solves;
+      const FixedS r = solve_fixed_s(Mode::kMinP, n, s, nu, A);
+      return r.ok && r.obj > 0 ? -(s * s / r.obj) : 1e300;
+    };
+    const double s_best = golden(0.01 * nu, 0.9999 * nu, 40, neg_rate);
+    const FixedS best = solve_fixed_s(Mode::kMinP, n, s_best, nu, A);
+    ++d.lmi_solves;
+    if (!best.ok || !(best.obj > 0))
+      throw DesignError("LMI (54) infeasible under the cap nu (need nu > zeta/2 at least)");
+    d.s = s_best * u;
+    d.y = best.y * u;
+    d.gamma_scalar = 1.0 / (best.obj * u);
+  }
+  d.x = d.y.inverse();
+  d.y_norm = spectral_norm(d.y);
+  d.x_norm = spectral_norm(d.x);
+  const double xn2 = d.x_norm * d.x_norm;
+  if (d.s > 0) d.rate_designed = d.gamma_scalar / (2.0 * sigma2) * d.s * d.s;  // with ||X|| <= 1/s
+  // Verification of (29): (i) uniformly with zeta (covers the continuum: ||dM/dt|| <= zeta);
+  // (ii) at samples denser than the design set, minus the sampling margin.
+  const double g_uniform = min_29(d.x, uniform);
+  const SampleSet ver = sample_mdot(models, b, spec.q_min, spec.q_max, spec.qd_max,
+                                    std::max<long>(4 * spec.lmi_grid_points, 256));
+  const double g_sampled = min_29(d.x, ver.mats);
+  d.verified_samples = static_cast<long>(ver.mats.size());
+  d.rate_verified = g_sampled / (2.0 * sigma2 * xn2);
+  const double g_cert = std::max(g_uniform, g_sampled - ver.margin * xn2);
+  d.rate_certified = g_cert / (2.0 * sigma2 * xn2);
+  if (spec.method == Method::kGiven) {
+    d.gamma_scalar = g_cert;
+    d.rate_designed = d.rate_certified;
+  }
+  d.min_29_eig = g_sampled - d.gamma_scalar;
+  d.gamma = d.gamma_scalar * MatrixXd::Identity(n, n);
+  if (!(g_cert > 0.0) && !(g_sampled > 0.0)) {
+    std::ostringstream os;
+    os << "(29) fails: min lambda_min(X + X^T - X^T dM/dt X) = " << g_sampled
+       << " <= 0 at a sampled (q, qd): Theorem 1 gives no convergence guarantee for this Y";
+    throw DesignError(os.str());
+  }
+  d.noise_gain = d.y_norm / sigma1;
+  const double g_use = std::max(d.gamma_scalar, 1e-300);
+  d.ball_radius = 2.0 * spec.kappa * sigma2 * xn2 / (spec.theta * g_use);
+  d.rate_theorem2 = (1.0 - spec.theta) * d.rate_certified;
+  return d;
+}
+
+void sampled_data_check(const std::vector<std::unique_ptr<DynModel>>& models, const Spec& spec,
+                        const Bounds& b, Design& d) {
+  const int n = static_cast<int>(d.y.rows());
+  const double dt = spec.period_s;
+  d.sd_limit = 2.0 / dt;
+  // Frozen-q check: rho(I - dt Y M^-1(q)) < 1 on the bounds grid (the same dense grid).
+  const long per = b.points_per_axis.empty() ? 1 : b.points_per_axis[0];
+  (void)per;
+  double lam = 0, rho = 0, mult = 1;
+  MatrixXd m;
+  long total = 1;
+  for (long c : b.points_per_axis) total *= c;
+  const VectorXd base = 0.5 * (spec.q_min + spec.q_max);
+  for (long idx = 0; idx < total; ++idx) {
+    VectorXd q = base;
+    long rest = idx;
+    for (size_t a = 0; a < b.active.size(); ++a) {
+      const long c = rest % b.points_per_axis[a];
+      rest /= b.points_per_axis[a];
+      q(b.active[a]) = spec.q_min(b.active[a]) + static_cast<double>(c) * b.spacing[a];
+    }
+    for (const auto& model : models) {
+      model->mass(q, m);
+      const MatrixXd a = d.y * m.inverse();
+      Eigen::EigenSolver<MatrixXd> es(a, false);
+      for (int i = 0; i < n; ++i) {
+        const std::complex<double> l = es.eigenvalues()(i);
+        if (std::abs(l) > lam) {  // the fastest mode: its multiplier rings (negative) first
+          lam = std::abs(l);
+          mult = (1.0 - dt * l).real();
+        }
+        rho = std::max(rho, std::abs(1.0 - dt * l));
+      }
+    }
+  }
+  d.sd_lambda_max = lam;
+  d.sd_spectral_radius = rho;
+  d.sd_multiplier = mult;
+  const bool symmetric = (d.y - d.y.transpose()).norm() <= 1e-12 * d.y.norm();
+  const double sigma1 = spec.use_margin ? b.sigma1.bound : b.sigma1.sampled;
+  d.sd_bound = symmetric && sym_min_eig(d.y) > 0 ? Eigen::SelfAdjointEigenSolver<MatrixXd>(d.y).eigenvalues()(n - 1) / sigma1
+                                                 : d.y_norm / sigma1;
+  // Symmetric Y > 0: eig(Y M^-1) are real in (0, lambda_max(Y)/sigma1]: the certified test is
+  // dt * lambda_max(Y) / sigma1 < 2; otherwise only the sampled spectral radius.
+  d.sd_ok = rho < 1.0 && (!symmetric || dt * d.sd_bound < 2.0);
+}
+
+FixedPoint fixed_point_analysis(const Robot& robot, const Spec& s, const Bounds& b, const Design& d) {
+  FixedPoint f;
+  const int n = robot.n;
+  const double sigma1 = s.use_margin ? b.sigma1.bound : b.sigma1.sampled;
+  const double sigma2 = s.use_margin ? b.sigma2.bound : b.sigma2.sampled;
+  const VectorXd yqd = d.y.cwiseAbs() * s.qd_max;
+  const VectorXd r = b.n_abs_max + robot.tau_max + s.disturbance_max;
+  const double minv_r = r.norm() / sigma1;
+  auto add = [&f](const std::string& name, double v) { f.items.push_back({name, v}); f.max_bound = std::max(f.max_bound, v); };
+  add("qd (velocity)", s.qd_max.maxCoeff());
+  add("Y qd", yqd.maxCoeff());
+  add("M^ entries (<= sigma2)", sigma2);
+  add("LDL^T: |L_ij| <= sqrt(sigma2/sigma1)", std::sqrt(sigma2 / sigma1));
+  add("N^ = C qd + G", b.n_abs_max.maxCoeff());
+  add("tau (applied, |tau| <= torque_max)", robot.tau_max.maxCoeff());
+  add("tau_d^ (|tau_d| <= disturbance_max)", s.disturbance_max.maxCoeff());
+  add("r = N^ - tau - tau_d^", r.maxCoeff());
+  add("M^-1 r (<= ||r|| / sigma1)", minv_r);
+  add("dt Y M^-1 r (<= dt ||Y|| ||r|| / sigma1)", s.period_s * d.y_norm * minv_r);
+  add("z = tau_d^ - Y qd", (s.disturbance_max + yqd).maxCoeff());
+  add("dt Y entries", s.period_s * d.y.cwiseAbs().maxCoeff());
+  const VectorXd v = s.qdd_max + s.kd.cwiseProduct(s.ed_max) + s.kp.cwiseProduct(s.e_max);
+  add("CTC v = qdd_d + Kd e' + Kp e", v.maxCoeff());
+  add("CTC M^ v", sigma2 * v.norm());
+  add("CTC tau = M^ v + N^", (sigma2 * v.norm() * VectorXd::Ones(n) + b.n_abs_max).maxCoeff());
+  // Q<F>: int32 raw, range +-2^(31-F). Largest F with margin * max_bound < 2^(31-F).
+  const double need = s.fixed_point_margin * f.max_bound;
+  int F = static_cast<int>(std::floor(31.0 - std::log2(need)));
+  if (std::ldexp(1.0, 31 - F) <= need) --F;
+  F = std::min(F, 30);
+  if (F < 1) throw DesignError("fixed point: the ranges need more than 30 integer bits: no Q<F> fits int32");
+  f.frac_bits = F;
+  f.range = std::ldexp(1.0, 31 - F);
+  f.resolution = std::ldexp(1.0, -F);
+  return f;
+}
+
+}  // namespace nldo_design

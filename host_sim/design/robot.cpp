@@ -1,0 +1,402 @@
+// Robot descriptions (JSON) and their dynamic-size models.
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "design.hpp"
+#include "nldo/model/phantom.hpp"
+#include "nldo/model/scara.hpp"
+#include "nldo/model/serial_chain.hpp"
+
+namespace nldo_design {
+namespace {
+
+using json = nlohmann::json;
+constexpr double kPi = 3.14159265358979323846;
+
+// --- models ----------------------------------------------------------------------------------
+
+class ScaraModel final : public DynModel {
+ public:
+  explicit ScaraModel(const nldo::model::ScaraLumped& p) : m_(p), p2_(p.p2) {}
+  int dof() const override { return 4; }
+  void mass(const VectorXd& q, MatrixXd& m) const override {
+    nldo::model::Scara<double>::Data d;
+    nldo::model::Scara<double>::Matrix mm;
+    m_.update_configuration(d, q);
+    m_.mass_matrix(d, mm);
+    m = mm;
+  }
+  void dmass(const VectorXd& q, int k, MatrixXd& dm) const override {
+    dm = MatrixXd::Zero(4, 4);
+    if (k != 1) return;  // M depends on q2 only (59)
+    const double s = -p2_ * std::sin(q(1));
+    dm(0, 0) = s;
+    dm(0, 1) = dm(1, 0) = 0.5 * s;
+  }
+  void nonlinear(const VectorXd& q, const VectorXd& qd, VectorXd& n) const override {
+    nldo::model::Scara<double>::Data d;
+    nldo::model::Scara<double>::Vector nn;
+    m_.update_configuration(d, q);
+    m_.nonlinear_effects(d, qd, nn);
+    n = nn;
+  }
+
+ private:
+  nldo::model::Scara<double> m_;
+  double p2_;
+};
+
+class PhantomModel final : public DynModel {
+ public:
+  explicit PhantomModel(const nldo::model::PhantomParams& p) : m_(p) {}
+  int dof() const override { return 2; }
+  void mass(const VectorXd& q, MatrixXd& m) const override {
+    nldo::model::Phantom<double>::Data d;
+    nldo::model::Phantom<double>::Matrix mm;
+    m_.update_configuration(d, q);
+    m_.mass_matrix(d, mm);
+    m = mm;
+  }
+  void dmass(const VectorXd& q, int k, MatrixXd& dm) const override {
+    dm = MatrixXd::Zero(2, 2);
+    if (k != 1) return;  // M depends on q3 only
+    nldo::model::Phantom<double>::Data d;
+    m_.update_configuration(d, q);
+    dm(0, 0) = m_.mass11_derivative(d);
+  }
+  void nonlinear(const VectorXd& q, const VectorXd& qd, VectorXd& n) const override {
+    nldo::model::Phantom<double>::Data d;
+    nldo::model::Phantom<double>::Vector nn;
+    m_.update_configuration(d, q);
+    m_.nonlinear_effects(d, qd, nn);
+    n = nn;
+  }
+
+ private:
+  nldo::model::Phantom<double> m_;
+};
+
+template <int N>
+class ChainModel final : public DynModel {
+  using Chain = nldo::model::SerialChain<N, double>;
+
+ public:
+  explicit ChainModel(const nldo::model::ChainDescription<N>& d) : c_(d) {}
+  int dof() const override { return N; }
+  void mass(const VectorXd& q, MatrixXd& m) const override {
+    typename Chain::Matrix mm;
+    c_.update_configuration(d_, q);
+    c_.mass_matrix(d_, mm);
+    m = mm;
+  }
+  // dM/dq_k = C(q, e_k) + C(q, e_k)^T: the Christoffel C has Mdot - 2C skew-symmetric, so
+  // Mdot = C + C^T, and Mdot at qd = e_k is dM/dq_k (analytical, no finite differences).
+  void dmass(const VectorXd& q, int k, MatrixXd& dm) const override {
+    typename Chain::Matrix c;
+    typename Chain::Vector e = Chain::Vector::Zero();
+    e(k) = 1.0;
+    c_.update_configuration(d_, q);
+    c_.coriolis_matrix(d_, e, c);
+    dm = c + c.transpose();
+  }
+  void nonlinear(const VectorXd& q, const VectorXd& qd, VectorXd& n) const override {
+    typename Chain::Vector nn;
+    c_.update_configuration(d_, q);
+    c_.nonlinear_effects(d_, typename Chain::Vector(qd), nn);
+    n = nn;
+  }
+
+ private:
+  Chain c_;
+  mutable typename Chain::Data d_{};
+};
+
+template <int N>
+nldo::model::ChainDescription<N> chain_description(const Robot& r) {
+  nldo::model::ChainDescription<N> d{};
+  d.gravity = nldo::model::Vector3d{r.gravity[0], r.gravity[1], r.gravity[2]};
+  for (int i = 0; i < N; ++i) {
+    const ChainLinkJson& l = r.links[static_cast<size_t>(i)];
+    nldo::model::LinkDescription& o = d.links[i];
+    o.alpha = l.alpha;
+    o.a = l.a;
+    o.theta = l.theta;
+    o.d = l.d;
+    o.type = l.prismatic ? nldo::JointType::kPrismatic : nldo::JointType::kRevolute;
+    o.axis_sign = l.axis_sign;
+    o.mass = l.mass;
+    o.com = nldo::model::Vector3d{l.com[0], l.com[1], l.com[2]};
+    o.inertia = nldo::model::InertiaTensor{l.inertia[0], l.inertia[1], l.inertia[2],
+                                           l.inertia[3], l.inertia[4], l.inertia[5]};
+    o.position_min = r.q_min(i);
+    o.position_max = r.q_max(i);
+    o.velocity_max = r.qd_max(i);
+  }
+  return d;
+}
+
+template <int N>
+std::unique_ptr<DynModel> make_chain(const Robot& r) {
+  return std::make_unique<ChainModel<N>>(chain_description<N>(r));
+}
+
+template <int N>
+void validate_chain(const Robot& r) {
+  int bad = -1;
+  const nldo::model::ChainError e = nldo::model::validate(chain_description<N>(r), &bad);
+  if (e == nldo::model::ChainError::kNone) return;
+  std::string field = bad < 0 ? std::string("gravity") : "links[" + std::to_string(bad) + "]";
+  switch (e) {
+    case nldo::model::ChainError::kNonPositiveMass: field += ".mass"; break;
+    case nldo::model::ChainError::kInertiaNotPositiveDefinite:
+    case nldo::model::ChainError::kInertiaTriangleInequality: field += ".inertia"; break;
+    case nldo::model::ChainError::kInvertedPositionLimits: field += ".position_min/position_max"; break;
+    case nldo::model::ChainError::kNonPositiveVelocityLimit: field += ".velocity_max"; break;
+    case nldo::model::ChainError::kInvalidAxisSign: field += ".axis_sign"; break;
+    default: break;
+  }
+  throw DesignError(r.name + ": " + field + ": " + nldo::model::to_string(e) + " (validate)");
+}
+
+// --- JSON helpers: every error names the field ---------------------------------------------
+
+struct Reader {
+  std::string origin;
+  [[noreturn]] void fail(const std::string& field, const std::string& what) const {
+    throw DesignError(origin + ": field '" + field + "': " + what);
+  }
+  const json& at(const json& j, const std::string& key, const std::string& path) const {
+    if (!j.is_object()) fail(path, "expected an object");
+    auto it = j.find(key);
+    if (it == j.end()) fail(path.empty() ? key : path + "." + key, "missing");
+    return *it;
+  }
+  double number(const json& j, const std::string& path) const {
+    if (!j.is_number()) fail(path, "expected a number");
+    const double v = j.get<double>();
+    if (!std::isfinite(v)) fail(path, "not finite");
+    return v;
+  }
+  double num(const json& j, const std::string& key, const std::string& path) const {
+    return number(at(j, key, path), path.empty() ? key : path + "." + key);
+  }
+  VectorXd vec(const json& j, const std::string& path, int n) const {
+    if (!j.is_array()) fail(path, "expected an array of " + std::to_string(n) + " numbers");
+    if (static_cast<int>(j.size()) != n)
+      fail(path, "expected " + std::to_string(n) + " entries, got " + std::to_string(j.size()));
+    VectorXd v(n);
+    for (int i = 0; i < n; ++i) v(i) = number(j[static_cast<size_t>(i)], path + "[" + std::to_string(i) + "]");
+    return v;
+  }
+  std::string str(const json& j, const std::string& key, const std::string& path) const {
+    const json& v = at(j, key, path);
+    if (!v.is_string()) fail(path.empty() ? key : path + "." + key, "expected a string");
+    return v.get<std::string>();
+  }
+  void positive(double v, const std::string& path) const {
+    if (!(v > 0.0)) fail(path, "must be > 0 (got " + std::to_string(v) + ")");
+  }
+};
+
+json parse_text(const std::string& text, const std::string& origin) {
+  try {
+    return json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw DesignError(origin + ": not valid JSON: " + e.what());
+  }
+}
+
+std::string read_file(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) throw DesignError(path + ": cannot open");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+double angle_scale(const Reader& rd, const json& j) {
+  if (!j.contains("angle_unit")) return 1.0;
+  const std::string u = rd.str(j, "angle_unit", "");
+  if (u == "rad") return 1.0;
+  if (u == "deg") return kPi / 180.0;
+  rd.fail("angle_unit", "must be \"rad\" or \"deg\" (got \"" + u + "\")");
+}
+
+}  // namespace
+
+const char* kind_name(RobotKind k) {
+  switch (k) {
+    case RobotKind::kScara: return "scara";
+    case RobotKind::kPhantom: return "phantom";
+    case RobotKind::kChain: return "chain";
+  }
+  return "?";
+}
+
+Robot parse_robot(const std::string& text, const std::string& origin) {
+  const Reader rd{origin};
+  const json j = parse_text(text, origin);
+  Robot r;
+  r.name = rd.str(j, "name", "");
+  if (r.name.empty()) rd.fail("name", "empty");
+  const std::string model = rd.str(j, "model", "");
+  const double deg = angle_scale(rd, j);
+  if (model == "scara") {
+    r.kind = RobotKind::kScara;
+    r.n = 4;
+    r.joint_types = {"revolute", "revolute", "prismatic", "revolute"};
+    const json& p = rd.at(j, "parameters", "");
+    for (const char* k : {"m1", "m2", "m3", "m4", "I1", "I2", "I3", "I4", "a1", "a2", "x1", "x2", "g"}) {
+      const double v = rd.num(p, k, "parameters");
+      if (std::string(k) != "g") rd.positive(v, std::string("parameters.") + k);
+      r.scara.push_back(v);
+    }
+  } else if (model == "phantom") {
+    r.kind = RobotKind::kPhantom;
+    r.n = 2;
+    r.joint_types = {"revolute", "revolute"};
+    const VectorXd a = rd.vec(rd.at(j, "alpha", ""), "alpha", 8);
+    const VectorXd h = rd.vec(rd.at(j, "alpha_halfwidth", ""), "alpha_halfwidth", 8);
+    for (int i = 0; i < 8; ++i) {
+      if (h(i) < 0.0) rd.fail("alpha_halfwidth[" + std::to_string(i) + "]", "must be >= 0");
+      r.alpha.push_back(a(i));
+      r.alpha_halfwidth.push_back(h(i));
+    }
+    if (!(a(5) > 0.0)) rd.fail("alpha[5]", "alpha6 = M22 must be > 0");
+    r.l1 = rd.num(j, "l1", "");
+    r.l2 = rd.num(j, "l2", "");
+    rd.positive(r.l1, "l1");
+    rd.positive(r.l2, "l2");
+  } else if (model == "chain") {
+    r.kind = RobotKind::kChain;
+    const json& links = rd.at(j, "links", "");
+    if (!links.is_array() || links.empty() || links.size() > 7)
+      rd.fail("links", "expected an array of 1..7 links");
+    r.n = static_cast<int>(links.size());
+    const VectorXd g = rd.vec(rd.at(j, "gravity", ""), "gravity", 3);
+    if (g.norm() > 100.0) rd.fail("gravity", "|g| > 100 m/s^2: wrong units?");
+    for (int i = 0; i < 3; ++i) r.gravity[i] = g(i);
+    for (size_t i = 0; i < links.size(); ++i) {
+      const std::string p = "links[" + std::to_string(i) + "]";
+      const json& l = links[i];
+      ChainLinkJson o;
+      const std::string type = rd.str(l, "type", p);
+      if (type != "revolute" && type != "prismatic")
+        rd.fail(p + ".type", "must be \"revolute\" or \"prismatic\" (got \"" + type + "\")");
+      o.prismatic = type == "prismatic";
+      r.joint_types.push_back(type);
+      o.alpha = deg * rd.num(l, "alpha", p);
+      o.a = rd.num(l, "a", p);
+      o.theta = deg * rd.num(l, "theta", p);
+      o.d = rd.num(l, "d", p);
+      o.axis_sign = rd.num(l, "axis_sign", p);
+      if (o.axis_sign != 1.0 && o.axis_sign != -1.0) rd.fail(p + ".axis_sign", "must be +1 or -1");
+      o.mass = rd.num(l, "mass", p);
+      rd.positive(o.mass, p + ".mass");
+      if (o.mass > 1e4) rd.fail(p + ".mass", "> 10 t: wrong units (kg)?");
+      const VectorXd c = rd.vec(rd.at(l, "com", p), p + ".com", 3);
+      if (c.norm() > 10.0) rd.fail(p + ".com", "|com| > 10 m: wrong units (m)?");
+      for (int k = 0; k < 3; ++k) o.com[k] = c(k);
+      const json& in = rd.at(l, "inertia", p);
+      const char* keys[6] = {"xx", "yy", "zz", "xy", "xz", "yz"};
+      for (int k = 0; k < 6; ++k) o.inertia[k] = rd.num(in, keys[k], p + ".inertia");
+      if (std::abs(o.a) > 10.0) rd.fail(p + ".a", "|a| > 10 m: wrong units (m)?");
+      if (std::abs(o.d) > 10.0) rd.fail(p + ".d", "|d| > 10 m: wrong units (m)?");
+      r.links.push_back(o);
+    }
+  } else {
+    rd.fail("model", "must be \"scara\", \"phantom\" or \"chain\" (got \"" + model + "\")");
+  }
+  // Joint limits (all kinds).
+  const json& lim = rd.at(j, "limits", "");
+  r.q_min = rd.vec(rd.at(lim, "position_min", "limits"), "limits.position_min", r.n);
+  r.q_max = rd.vec(rd.at(lim, "position_max", "limits"), "limits.position_max", r.n);
+  r.qd_max = rd.vec(rd.at(lim, "velocity_max", "limits"), "limits.velocity_max", r.n);
+  r.tau_max = rd.vec(rd.at(lim, "torque_max", "limits"), "limits.torque_max", r.n);
+  for (int i = 0; i < r.n; ++i) {
+    const std::string idx = "[" + std::to_string(i) + "]";
+    const bool rev = r.joint_types[static_cast<size_t>(i)] == "revolute";
+    if (rev) {
+      r.q_min(i) *= deg;
+      r.q_max(i) *= deg;  // velocities are always rad/s (m/s): angle_unit is for angles only
+    }
+    if (!(r.q_min(i) < r.q_max(i)))
+      rd.fail("limits.position_min" + idx, "empty workspace: position_min >= position_max");
+    if (rev && (r.q_max(i) - r.q_min(i) > 4.0 * kPi + 1e-9))
+      rd.fail("limits.position_max" + idx, "revolute range > 4 pi rad: degrees given as rad? (set angle_unit)");
+    if (!rev && (std::abs(r.q_min(i)) > 10.0 || std::abs(r.q_max(i)) > 10.0))
+      rd.fail("limits.position_max" + idx, "prismatic limit beyond 10 m: wrong units (m)?");
+    rd.positive(r.qd_max(i), "limits.velocity_max" + idx);
+    rd.positive(r.tau_max(i), "limits.torque_max" + idx);
+  }
+  if (r.kind == RobotKind::kChain) {
+    switch (r.n) {
+      case 1: validate_chain<1>(r); break;
+      case 2: validate_chain<2>(r); break;
+      case 3: validate_chain<3>(r); break;
+      case 4: validate_chain<4>(r); break;
+      case 5: validate_chain<5>(r); break;
+      case 6: validate_chain<6>(r); break;
+      default: validate_chain<7>(r); break;
+    }
+  }
+  return r;
+}
+
+Robot load_robot(const std::string& path) { return parse_robot(read_file(path), path); }
+
+namespace {
+std::unique_ptr<DynModel> make_phantom(const Robot& r, const std::vector<double>& alpha) {
+  nldo::model::PhantomParams p;
+  for (int i = 0; i < 8; ++i) p.alpha[i] = alpha[static_cast<size_t>(i)];
+  p.l1 = r.l1;
+  p.l2 = r.l2;
+  return std::make_unique<PhantomModel>(p);
+}
+}  // namespace
+
+std::unique_ptr<DynModel> make_model(const Robot& r) {
+  switch (r.kind) {
+    case RobotKind::kScara: {
+      nldo::model::ScaraPhysical s;
+      const std::vector<double>& v = r.scara;
+      s.m1 = v[0]; s.m2 = v[1]; s.m3 = v[2]; s.m4 = v[3];
+      s.I1 = v[4]; s.I2 = v[5]; s.I3 = v[6]; s.I4 = v[7];
+      s.a1 = v[8]; s.a2 = v[9]; s.x1 = v[10]; s.x2 = v[11]; s.g = v[12];
+      return std::make_unique<ScaraModel>(nldo::model::lumped(s));
+    }
+    case RobotKind::kPhantom: return make_phantom(r, r.alpha);
+    case RobotKind::kChain:
+      switch (r.n) {
+        case 1: return make_chain<1>(r);
+        case 2: return make_chain<2>(r);
+        case 3: return make_chain<3>(r);
+        case 4: return make_chain<4>(r);
+        case 5: return make_chain<5>(r);
+        case 6: return make_chain<6>(r);
+        default: return make_chain<7>(r);
+      }
+  }
+  throw DesignError("unknown robot kind");
+}
+
+std::vector<std::unique_ptr<DynModel>> make_models(const Robot& r, bool parameter_box) {
+  std::vector<std::unique_ptr<DynModel>> out;
+  if (!parameter_box || r.kind != RobotKind::kPhantom) {
+    out.push_back(make_model(r));
+    return out;
+  }
+  // alpha1..alpha6 enter M^ (alpha7, alpha8 only gravity): M^ is affine in them, so the
+  // extrema of lambda(M^) and ||dM^/dt|| over the box are at its 2^6 vertices for every q.
+  for (int v = 0; v < 64; ++v) {
+    std::vector<double> a = r.alpha;
+    for (int i = 0; i < 6; ++i)
+      a[static_cast<size_t>(i)] += ((v >> i) & 1 ? 1.0 : -1.0) * r.alpha_halfwidth[static_cast<size_t>(i)];
+    out.push_back(make_phantom(r, a));
+  }
+  return out;
+}
+
+}  // namespace nldo_design
