@@ -34,6 +34,8 @@ add_subdirectory(lib)
 
 if(NLDO_BUILD_HOST)
   add_subdirectory(host_sim)
+  add_subdirectory(hal)
+  add_subdirectory(firmware)
 endif()
 
 if(NLDO_BUILD_TESTS)

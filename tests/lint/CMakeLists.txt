@@ -1,5 +1,10 @@
 add_test(NAME lint.lib_is_freestanding
   COMMAND ${CMAKE_COMMAND} -DDIR=${PROJECT_SOURCE_DIR}/lib -P ${CMAKE_CURRENT_SOURCE_DIR}/check_freestanding.cmake)
+# The HAL types and the control loop run on the target too: the same rules.
+foreach(part hal firmware)
+  add_test(NAME lint.${part}_is_freestanding
+    COMMAND ${CMAKE_COMMAND} -DDIR=${PROJECT_SOURCE_DIR}/${part}/include -P ${CMAKE_CURRENT_SOURCE_DIR}/check_freestanding.cmake)
+endforeach()
 # Teeth: the same check must fail on a planted violation.
 add_test(NAME lint.negative_control_is_caught
   COMMAND ${CMAKE_COMMAND} -DDIR=${CMAKE_CURRENT_SOURCE_DIR}/bad_fixture -P ${CMAKE_CURRENT_SOURCE_DIR}/check_freestanding.cmake)

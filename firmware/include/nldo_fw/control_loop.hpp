@@ -1,0 +1,532 @@
+// THE control loop, shared by the host simulator and the firmware: one cycle() per sample
+// period runs  backend read -> validity checks -> JointController::step -> backend write ->
+// telemetry. It is a template over the backend (nldo_hal/hal.hpp) and the controller, so the
+// 1 kHz path has no virtual calls; it allocates nothing after construction (all state is in
+// the object, telemetry goes to a fixed-size ring).
+//
+// State machine:
+//
+//   kBoot --configure()--> kConfigured --first valid sample--> kWaitingForEnable
+//     ^                                                         |   ^
+//     |                              enable latched + valid     |   | request_disable()
+//     |                              sample: backend.enable(),  v   |
+//     |                              controller.reset()        kRunning
+//     |                                                             |
+//     +-- reset_fault() (if never configured) -- kFault <-- any fault, from any state
+//                      reset_fault() (configured) --> kWaitingForEnable
+//
+// - request_enable() only LATCHES the request (a supervisor may call it between cycles); the
+//   cycle acts on it at a defined point, after the sample of that cycle has been validated, and
+//   the controller steps in that same cycle. request_enable() in kBoot is a fault
+//   (kNotConfigured); in kFault it is refused (kFaultLatched) and counted.
+// - In kConfigured and kWaitingForEnable the loop reads and validates every cycle (the sensors
+//   are watched with the drives off) and writes zero torque with an empty enable mask.
+// - In kFault it keeps reading (telemetry) and writing zero; nothing leaves kFault except
+//   reset_fault(), which clears a latched device fault in the backend first (CiA 402 fault
+//   reset) and fails, staying in kFault, if the cause persists.
+//
+// Validity checks, in this order, on every cycle of a configured loop:
+//   1. read() status: kDeviceFault, kBusError, kMalformedInput and any other error are
+//      immediate faults; kTimeout is a missing sample and kStaleData a stale one (below).
+//   2. status bits of each joint: kJointFault -> kDeviceFault, kJointLimit -> kJointLimit,
+//      !kJointValid -> kInvalidSample, kJointStale -> stale, kJointNotHomed -> kNotHomed when
+//      running or enabling with Config::require_homed.
+//   3. the sample counter: unchanged -> stale. The timestamp going backwards -> kMalformedSample.
+//   4. q, qd finite -> else kNonFiniteSample (before the controller sees them; the controller
+//      checks again, as a second line).
+//   5. age: now_us() - timestamp of the last fresh sample > Config::timeout_us -> kSensorTimeout.
+//      This is what turns missing samples into a fault.
+//   6. Config::max_stale_cycles consecutive stale cycles -> kStaleSample.
+//   A missing or stale sample that has not yet reached 5 or 6 is a HELD cycle: the controller
+//   is not stepped (stepping on an old measurement would integrate the observer twice on the
+//   same data) and the torque of the last fresh cycle is written again (zero-order hold, as
+//   the drives would do themselves over a short gap); the held cycle is counted.
+//
+// Fault reaction, the same for every fault: FIRST zero torque (write of a zero command with an
+// empty mask) and backend.disable(), THEN the state (kFault), the error code (latched, see
+// last_error()), the counters (faults, faults_by_code[code]) and the telemetry record.
+//
+// Telemetry: one record per cycle of a configured loop into a single-producer single-consumer
+// ring of TelemetryCapacity records (a power of two). When the consumer (a lower-priority task,
+// the host) falls behind, the NEW record is dropped and counted (dropped()); nothing is
+// overwritten silently and the producer never waits.
+#pragma once
+
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <type_traits>
+
+#include "nldo/control/computed_torque.hpp"
+#include "nldo/core/input_bounds.hpp"
+#include "nldo/core/status.hpp"
+#include "nldo/observer/disturbance_observer.hpp"
+#include "nldo_hal/hal.hpp"
+#include "nldo_hal/joint_io.hpp"
+
+namespace nldo::fw {
+
+enum class LoopState : std::uint8_t { kBoot, kConfigured, kWaitingForEnable, kRunning, kFault };
+
+constexpr const char* to_string(LoopState s) {
+  switch (s) {
+    case LoopState::kBoot: return "boot";
+    case LoopState::kConfigured: return "configured";
+    case LoopState::kWaitingForEnable: return "waiting for enable";
+    case LoopState::kRunning: return "running";
+    case LoopState::kFault: return "fault";
+  }
+  return "unknown";
+}
+
+enum class LoopError : std::uint8_t {
+  kNone = 0,
+  // Returned by the commands; not faults (nothing was energised).
+  kWrongState,           // the command does not apply in the current state
+  kConfigRejected,       // loop or controller configuration invalid
+  kBackendConfigFailed,  // backend configure() failed
+  kFaultLatched,         // request_enable() while in kFault: reset_fault() first
+  kFaultResetFailed,     // the backend could not clear its fault (cause persists)
+  // Faults (enter kFault with zero torque).
+  kNotConfigured,        // request_enable() before configure()
+  kEnableFailed,         // backend enable() failed
+  kSensorTimeout,        // no fresh sample for longer than Config::timeout_us
+  kStaleSample,          // Config::max_stale_cycles consecutive stale samples
+  kNonFiniteSample,      // NaN or Inf in q or qd
+  kInvalidSample,        // a joint without kJointValid
+  kMalformedSample,      // backend kMalformedInput, or the timestamp went backwards
+  kDeviceFault,          // backend kDeviceFault or a joint's kJointFault bit
+  kBusError,             // backend kBusError
+  kBackendError,         // any other read() error (kNotConfigured, kNotEnabled, ...)
+  kJointLimit,           // a joint's kJointLimit bit
+  kNotHomed,             // a joint not homed while running or enabling (require_homed)
+  kControllerFault,      // JointController::step returned an error (see step_error)
+  kWriteFailed,          // backend write() failed
+};
+inline constexpr int kLoopErrorCount = 20;
+
+constexpr const char* to_string(LoopError e) {
+  switch (e) {
+    case LoopError::kNone: return "none";
+    case LoopError::kWrongState: return "command not valid in this state";
+    case LoopError::kConfigRejected: return "configuration rejected";
+    case LoopError::kBackendConfigFailed: return "backend configuration failed";
+    case LoopError::kFaultLatched: return "fault latched (reset first)";
+    case LoopError::kFaultResetFailed: return "fault reset failed (cause persists)";
+    case LoopError::kNotConfigured: return "enable without configure";
+    case LoopError::kEnableFailed: return "backend enable failed";
+    case LoopError::kSensorTimeout: return "sensor timeout";
+    case LoopError::kStaleSample: return "stale samples";
+    case LoopError::kNonFiniteSample: return "non-finite sample";
+    case LoopError::kInvalidSample: return "invalid sample";
+    case LoopError::kMalformedSample: return "malformed sample";
+    case LoopError::kDeviceFault: return "device fault";
+    case LoopError::kBusError: return "bus error";
+    case LoopError::kBackendError: return "backend error";
+    case LoopError::kJointLimit: return "joint limit";
+    case LoopError::kNotHomed: return "joint not homed";
+    case LoopError::kControllerFault: return "controller fault";
+    case LoopError::kWriteFailed: return "backend write failed";
+  }
+  return "unknown";
+}
+
+struct LoopCounters {
+  std::uint32_t cycles = 0;           // cycle() calls
+  std::uint32_t running_cycles = 0;   // cycles that stepped the controller
+  std::uint32_t held_cycles = 0;      // running cycles that re-wrote the last torque
+  std::uint32_t stale_samples = 0;    // samples judged stale (counter, bit or kStaleData)
+  std::uint32_t missing_samples = 0;  // read() returned kTimeout
+  std::uint32_t fault_cycles = 0;     // cycles spent in kFault
+  std::uint32_t faults = 0;           // entries into kFault
+  std::uint32_t faults_by_code[kLoopErrorCount] = {};
+  std::uint32_t enable_requests = 0;
+  std::uint32_t enable_rejected = 0;  // refused with kFaultLatched
+  std::uint32_t fault_resets = 0;     // successful
+  std::uint32_t fault_reset_failures = 0;
+  std::uint32_t config_rejected = 0;
+  std::uint32_t fault_count(LoopError e) const { return faults_by_code[static_cast<int>(e)]; }
+};
+
+template <class Scalar, int N>
+struct CycleResult {
+  LoopState state = LoopState::kBoot;       // after the cycle
+  LoopError error = LoopError::kNone;       // this cycle's fault, or the latched one in kFault
+  hal::HalStatus read_status = hal::HalStatus::kOk;
+  hal::HalStatus write_status = hal::HalStatus::kOk;
+  StepError step_error = StepError::kNone;  // with kControllerFault
+  bool held = false;                        // stale/missing sample tolerated, torque held
+  Vec<Scalar, N> torque = Vec<Scalar, N>::Zero();   // what was written, N.m or N
+  Vec<Scalar, N> tau_hat = Vec<Scalar, N>::Zero();  // the controller's tau_d^ (0 if not stepped)
+};
+
+template <class Scalar, int N>
+struct TelemetryRecord {
+  std::uint32_t cycle = 0;
+  std::uint64_t time_us = 0;         // backend now_us() after the read
+  std::uint32_t sample_counter = 0;  // of the sample used
+  LoopState state = LoopState::kBoot;
+  LoopError error = LoopError::kNone;
+  hal::HalStatus read_status = hal::HalStatus::kOk;
+  StepError step_error = StepError::kNone;
+  bool held = false;
+  Vec<Scalar, N> q = Vec<Scalar, N>::Zero();
+  Vec<Scalar, N> qd = Vec<Scalar, N>::Zero();
+  Vec<Scalar, N> tau_hat = Vec<Scalar, N>::Zero();
+  Vec<Scalar, N> torque = Vec<Scalar, N>::Zero();
+};
+
+// Single-producer (the control cycle) single-consumer ring. Free-running 32-bit indices; the
+// producer owns head_ and dropped_, the consumer owns tail_. 32-bit atomics are lock-free on
+// x86-64, AArch64 and Cortex-M3 and up.
+template <class T, std::size_t Capacity>
+class TelemetryRing {
+  static_assert(Capacity >= 2 && (Capacity & (Capacity - 1)) == 0, "capacity must be a power of two");
+  static_assert(Capacity <= (std::size_t{1} << 31), "capacity must fit the 32-bit indices");
+
+ public:
+  static constexpr std::size_t kCapacity = Capacity;
+
+  // Producer. False (and counted) when full: the record is dropped, the ring is unchanged.
+  bool push(const T& record) noexcept {
+    const std::uint32_t head = head_.load(std::memory_order_relaxed);
+    const std::uint32_t tail = tail_.load(std::memory_order_acquire);
+    if (head - tail >= Capacity) {
+      dropped_.store(dropped_.load(std::memory_order_relaxed) + 1u, std::memory_order_relaxed);
+      return false;
+    }
+    slots_[head & kMask] = record;
+    head_.store(head + 1u, std::memory_order_release);
+    pushed_.store(pushed_.load(std::memory_order_relaxed) + 1u, std::memory_order_relaxed);
+    return true;
+  }
+
+  // Consumer. False when empty.
+  bool pop(T& out) noexcept {
+    const std::uint32_t tail = tail_.load(std::memory_order_relaxed);
+    const std::uint32_t head = head_.load(std::memory_order_acquire);
+    if (head == tail) return false;
+    out = slots_[tail & kMask];
+    tail_.store(tail + 1u, std::memory_order_release);
+    return true;
+  }
+
+  std::size_t size() const noexcept {
+    return head_.load(std::memory_order_acquire) - tail_.load(std::memory_order_acquire);
+  }
+  std::uint32_t dropped() const noexcept { return dropped_.load(std::memory_order_relaxed); }
+  std::uint32_t pushed() const noexcept { return pushed_.load(std::memory_order_relaxed); }
+
+ private:
+  static constexpr std::uint32_t kMask = static_cast<std::uint32_t>(Capacity - 1);
+  T slots_[Capacity] = {};
+  std::atomic<std::uint32_t> head_{0};
+  std::atomic<std::uint32_t> tail_{0};
+  std::atomic<std::uint32_t> dropped_{0};
+  std::atomic<std::uint32_t> pushed_{0};
+};
+
+// Controller requirements (JointController satisfies them): Scalar, kDof, Config,
+// configure(const Config&) -> observer::ConfigError, reset(), step(q, qd, ref) -> an output with
+// torque_command, tau_hat and error (StepError).
+template <class Backend, class Controller, std::size_t TelemetryCapacity = 256>
+class ControlLoop {
+  static_assert(hal::check_backend<Backend>(), "Backend does not implement the HAL (nldo_hal/hal.hpp)");
+
+ public:
+  using Scalar = typename Controller::Scalar;
+  static constexpr int kDof = Controller::kDof;
+  static_assert(std::is_same_v<Scalar, typename Backend::Scalar>, "backend and controller must use the same Scalar");
+  static_assert(Backend::kDof == kDof, "backend and controller must have the same number of joints");
+  using Vector = Vec<Scalar, kDof>;
+  using State = hal::JointState<Scalar, kDof>;
+  using Command = hal::TorqueCommand<Scalar, kDof>;
+  using Reference = control::Reference<Scalar, kDof>;
+  using Result = CycleResult<Scalar, kDof>;
+  using Record = TelemetryRecord<Scalar, kDof>;
+  using Ring = TelemetryRing<Record, TelemetryCapacity>;
+
+  struct Config {
+    // Longest time without a fresh sample, us (backend clock). At 1 kHz, 2500 us tolerates two
+    // missing samples and faults on the third.
+    std::uint64_t timeout_us = 2500;
+    // Consecutive stale samples (repeated counter, kJointStale, kStaleData) that make a fault
+    // (the K-th one faults; K - 1 are held).
+    std::uint32_t max_stale_cycles = 3;
+    std::uint32_t enable_mask = hal::all_joints_mask<kDof>();  // joints that get torque
+    bool require_homed = true;  // refuse to enable / fault while a joint reports kJointNotHomed
+  };
+
+  ControlLoop(Backend& backend, Controller& controller) : backend_(backend), controller_(controller) {}
+
+  // kBoot only. Validates the loop configuration, configures the controller, then the backend
+  // (the last call that may allocate). Not a fault on failure: nothing is energised.
+  LoopError configure(const Config& config, const typename Controller::Config& controller_config) {
+    if (state_ != LoopState::kBoot) return LoopError::kWrongState;
+    if (config.timeout_us == 0 || config.max_stale_cycles == 0 || config.enable_mask == 0 ||
+        (config.enable_mask & ~hal::all_joints_mask<kDof>()) != 0) {
+      ++counters_.config_rejected;
+      return LoopError::kConfigRejected;
+    }
+    controller_config_error_ = controller_.configure(controller_config);
+    if (controller_config_error_ != observer::ConfigError::kNone) {
+      ++counters_.config_rejected;
+      return LoopError::kConfigRejected;
+    }
+    backend_config_status_ = backend_.configure();
+    if (backend_config_status_ != hal::HalStatus::kOk) {
+      ++counters_.config_rejected;
+      return LoopError::kBackendConfigFailed;
+    }
+    config_ = config;
+    configured_ = true;
+    restart_sample_tracking();
+    state_ = LoopState::kConfigured;
+    return LoopError::kNone;
+  }
+
+  // Latches an enable request (acted on in the next cycle with a valid sample).
+  LoopError request_enable() {
+    ++counters_.enable_requests;
+    switch (state_) {
+      case LoopState::kBoot:
+        enter_fault(LoopError::kNotConfigured);
+        return LoopError::kNotConfigured;
+      case LoopState::kFault:
+        ++counters_.enable_rejected;
+        return LoopError::kFaultLatched;
+      case LoopState::kRunning:
+        return LoopError::kNone;
+      case LoopState::kConfigured:
+      case LoopState::kWaitingForEnable:
+        enable_requested_ = true;
+        return LoopError::kNone;
+    }
+    return LoopError::kWrongState;
+  }
+
+  // Running -> waiting for enable, with zero torque and the backend disabled. Elsewhere it
+  // cancels a pending enable request.
+  LoopError request_disable() {
+    enable_requested_ = false;
+    if (state_ != LoopState::kRunning) return LoopError::kNone;
+    zero_and_disable();
+    state_ = LoopState::kWaitingForEnable;
+    return LoopError::kNone;
+  }
+
+  // kFault only. Clears the backend's latched fault, then returns to kWaitingForEnable (or to
+  // kBoot if the loop was never configured). The next enable needs a new request_enable().
+  LoopError reset_fault() {
+    if (state_ != LoopState::kFault) return LoopError::kWrongState;
+    if (configured_) {
+      const hal::HalStatus h = backend_.reset_fault();
+      if (h != hal::HalStatus::kOk) {
+        ++counters_.fault_reset_failures;
+        return LoopError::kFaultResetFailed;
+      }
+      restart_sample_tracking();
+      state_ = LoopState::kWaitingForEnable;
+    } else {
+      state_ = LoopState::kBoot;
+    }
+    latched_ = LoopError::kNone;
+    ++counters_.fault_resets;
+    return LoopError::kNone;
+  }
+
+  // One sample period. Never allocates, never throws.
+  Result cycle(const Reference& ref) noexcept {
+    Result r;
+    ++counters_.cycles;
+    if (!configured_) {  // kBoot, or kFault before any configure: the backend is not touched
+      r.state = state_;
+      r.error = state_ == LoopState::kFault ? latched_ : LoopError::kNotConfigured;
+      if (state_ == LoopState::kFault) ++counters_.fault_cycles;
+      return r;
+    }
+    r.read_status = backend_.read(sample_);
+    if (state_ == LoopState::kFault) {
+      ++counters_.fault_cycles;
+      r.write_status = write_zero();
+      r.state = state_;
+      r.error = latched_;
+      record(r);
+      return r;
+    }
+
+    bool held = false;
+    LoopError e = validate(r.read_status, held);
+    r.held = held;
+    if (e == LoopError::kNone && !held) {
+      if (state_ == LoopState::kConfigured) state_ = LoopState::kWaitingForEnable;
+      if (state_ == LoopState::kWaitingForEnable && enable_requested_) e = enable_now();
+    }
+    if (e != LoopError::kNone) return fault_result(r, e);
+
+    Command cmd;
+    if (state_ == LoopState::kRunning) {
+      if (held) {
+        ++counters_.held_cycles;
+        cmd.torque = last_torque_;
+      } else {
+        const auto out = controller_.step(sample_.q, sample_.qd, ref);
+        r.step_error = out.error;
+        if (out.error != StepError::kNone) return fault_result(r, LoopError::kControllerFault);
+        ++counters_.running_cycles;
+        cmd.torque = out.torque_command;
+        r.tau_hat = out.tau_hat;
+      }
+      cmd.enable_mask = config_.enable_mask;
+    }
+    r.write_status = backend_.write(cmd);
+    if (r.write_status != hal::HalStatus::kOk) return fault_result(r, LoopError::kWriteFailed);
+    last_torque_ = cmd.torque;
+    r.torque = cmd.torque;
+    r.state = state_;
+    record(r);
+    return r;
+  }
+
+  LoopState state() const { return state_; }
+  LoopError last_error() const { return latched_; }  // the latched fault (kNone outside kFault)
+  const LoopCounters& counters() const { return counters_; }
+  const Config& config() const { return config_; }
+  observer::ConfigError controller_config_error() const { return controller_config_error_; }
+  hal::HalStatus backend_config_status() const { return backend_config_status_; }
+  const State& last_sample() const { return sample_; }
+  Ring& telemetry() { return telemetry_; }
+  const Ring& telemetry() const { return telemetry_; }
+
+ private:
+  LoopError validate(hal::HalStatus read_status, bool& held) {
+    bool fresh = true;
+    switch (read_status) {
+      case hal::HalStatus::kOk: break;
+      case hal::HalStatus::kTimeout:
+        ++counters_.missing_samples;
+        fresh = false;
+        break;
+      case hal::HalStatus::kStaleData:
+        fresh = false;
+        break;
+      case hal::HalStatus::kDeviceFault: return LoopError::kDeviceFault;
+      case hal::HalStatus::kBusError: return LoopError::kBusError;
+      case hal::HalStatus::kMalformedInput: return LoopError::kMalformedSample;
+      default: return LoopError::kBackendError;
+    }
+    bool stale = read_status == hal::HalStatus::kStaleData;
+    if (read_status == hal::HalStatus::kOk) {
+      const bool homing_matters = config_.require_homed && (state_ == LoopState::kRunning || enable_requested_);
+      for (int i = 0; i < kDof; ++i) {
+        const std::uint8_t s = sample_.status[i];
+        if ((s & hal::kJointFault) != 0) return LoopError::kDeviceFault;
+        if ((s & hal::kJointLimit) != 0) return LoopError::kJointLimit;
+        if ((s & hal::kJointValid) == 0) return LoopError::kInvalidSample;
+        if ((s & hal::kJointStale) != 0) stale = true;
+        if (homing_matters && (s & hal::kJointNotHomed) != 0) return LoopError::kNotHomed;
+      }
+      if (have_sample_ && sample_.sample_counter == last_counter_) stale = true;
+      if (!all_finite(sample_.q) || !all_finite(sample_.qd)) return LoopError::kNonFiniteSample;
+      if (!stale) {
+        if (have_sample_ && sample_.timestamp_us < last_fresh_us_) return LoopError::kMalformedSample;
+        have_sample_ = true;
+        last_counter_ = sample_.sample_counter;
+        last_fresh_us_ = sample_.timestamp_us;
+        stale_run_ = 0;
+      }
+    }
+    if (stale) {
+      ++counters_.stale_samples;
+      fresh = false;
+      if (++stale_run_ >= config_.max_stale_cycles) return LoopError::kStaleSample;
+    }
+    // Age of the newest fresh sample (also catches a fresh sample that is itself old).
+    const std::uint64_t now = backend_.now_us();
+    if (now > last_fresh_us_ && now - last_fresh_us_ > config_.timeout_us) return LoopError::kSensorTimeout;
+    held = !fresh;
+    return LoopError::kNone;
+  }
+
+  LoopError enable_now() {
+    if (backend_.enable() != hal::HalStatus::kOk) return LoopError::kEnableFailed;
+    controller_.reset();  // tau_d^(0) = 0 at every enable
+    enable_requested_ = false;
+    state_ = LoopState::kRunning;
+    return LoopError::kNone;
+  }
+
+  hal::HalStatus write_zero() noexcept {
+    const Command zero;  // zero torque, empty mask
+    return backend_.write(zero);
+  }
+
+  void zero_and_disable() noexcept {
+    if (configured_) write_zero();
+    backend_.disable();
+    last_torque_.setZero();
+  }
+
+  // Zero torque and disable FIRST, then state, code, counters.
+  void enter_fault(LoopError e) noexcept {
+    zero_and_disable();
+    state_ = LoopState::kFault;
+    latched_ = e;
+    enable_requested_ = false;
+    ++counters_.faults;
+    ++counters_.faults_by_code[static_cast<int>(e)];
+  }
+
+  Result& fault_result(Result& r, LoopError e) noexcept {
+    enter_fault(e);
+    r.state = state_;
+    r.error = e;
+    r.torque.setZero();
+    r.tau_hat.setZero();
+    record(r);
+    return r;
+  }
+
+  void restart_sample_tracking() {
+    have_sample_ = false;
+    stale_run_ = 0;
+    last_fresh_us_ = backend_.now_us();  // the timeout counts from (re)start
+  }
+
+  void record(const Result& r) noexcept {
+    Record rec;
+    rec.cycle = counters_.cycles - 1u;
+    rec.time_us = backend_.now_us();
+    rec.sample_counter = sample_.sample_counter;
+    rec.state = r.state;
+    rec.error = r.error;
+    rec.read_status = r.read_status;
+    rec.step_error = r.step_error;
+    rec.held = r.held;
+    rec.q = sample_.q;
+    rec.qd = sample_.qd;
+    rec.tau_hat = r.tau_hat;
+    rec.torque = r.torque;
+    telemetry_.push(rec);
+  }
+
+  Backend& backend_;
+  Controller& controller_;
+  Config config_{};
+  LoopState state_ = LoopState::kBoot;
+  LoopError latched_ = LoopError::kNone;
+  bool configured_ = false;
+  bool enable_requested_ = false;
+  observer::ConfigError controller_config_error_ = observer::ConfigError::kNone;
+  hal::HalStatus backend_config_status_ = hal::HalStatus::kOk;
+  State sample_{};
+  bool have_sample_ = false;
+  std::uint32_t last_counter_ = 0;
+  std::uint64_t last_fresh_us_ = 0;
+  std::uint32_t stale_run_ = 0;
+  Vector last_torque_ = Vector::Zero();
+  LoopCounters counters_{};
+  Ring telemetry_{};
+};
+
+}  // namespace nldo::fw
