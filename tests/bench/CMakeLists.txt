@@ -22,3 +22,9 @@ target_compile_options(nldo_bench_dynamics PRIVATE
 # double, float and Q16.16, and the 6-DOF PUMA 560 chain in double and float.
 add_executable(nldo_bench_step bench_step.cpp)
 target_link_libraries(nldo_bench_step PRIVATE nldo::nldo nldo_build_flags benchmark::benchmark_main)
+
+# nldo_bench_study: the SCARA study, one case of 12 s simulated per iteration.
+if(TARGET nldo::sim)
+  add_executable(nldo_bench_study bench_study.cpp)
+  target_link_libraries(nldo_bench_study PRIVATE nldo::sim nldo_build_flags benchmark::benchmark_main)
+endif()
