@@ -9,23 +9,7 @@
 
 #include "support/scara_fixture.hpp"
 
-namespace {
-std::atomic<long> g_allocations{0};
-bool g_counting = false;
-}  // namespace
-
-// GCC cannot see that these deletes pair with the malloc-based new above.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void* operator new(std::size_t size) {
-  if (g_counting) ++g_allocations;
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) { return operator new(size); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#include "support/counting_operator_new.hpp"  // this executable's operator new counts
 
 namespace nldo::test {
 namespace {
