@@ -445,9 +445,10 @@ PhantomResult run_in(const PhantomOptions& o) {
       const SquareMat<double, 2> y = o.study_case == PhantomCase::kLiuPeng
                                          ? observer::katsura_gain<2>(m_nominal, o.liu_peng_k)
                                          : observer::katsura_gain<2>(m_nominal, o.katsura_g);
-      if (o.study_case == PhantomCase::kKatsura && o.katsura_nhat_zero) {
-        const DiagNoN obs_model(m_nominal);
-        using Ctl = control::JointController<Model, DiagNoN>;
+      // The same run with either observer model (N^ = 0 or the model's N^).
+      auto run_with = [&](const auto& obs_model) {
+        using ObsModel = std::decay_t<decltype(obs_model)>;
+        using Ctl = control::JointController<Model, ObsModel>;
         Ctl ctl(ctl_model, &obs_model);
         typename Ctl::Config cfg;
         base_config(cfg);
@@ -455,16 +456,9 @@ PhantomResult run_in(const PhantomOptions& o) {
         cfg.observer.y = y;
         if (!configure_or_fail(ctl, cfg, r)) return r;
         return run_loop<Scalar>(ctl, o, constant_l(y));
-      }
-      const Diag obs_model(m_nominal, ctl_model);
-      using Ctl = control::JointController<Model, Diag>;
-      Ctl ctl(ctl_model, &obs_model);
-      typename Ctl::Config cfg;
-      base_config(cfg);
-      cfg.compensation = control::Compensation::kSeparateModel;
-      cfg.observer.y = y;
-      if (!configure_or_fail(ctl, cfg, r)) return r;
-      return run_loop<Scalar>(ctl, o, constant_l(y));
+      };
+      if (o.study_case == PhantomCase::kKatsura && o.katsura_nhat_zero) return run_with(DiagNoN(m_nominal));
+      return run_with(Diag(m_nominal, ctl_model));
     }
   }
   return failed(o, "unknown case");
@@ -571,15 +565,10 @@ inline CliParse parse_cli(int argc, const char* const* argv) {
   };
   PhantomOptions& s = r.options.study;
   for (int i = 1; i < argc; ++i) {
-    std::string arg = argv[i];
-    std::string value;
-    bool has_value = false;
-    const std::size_t eq = arg.find('=');
-    if (arg.rfind("--", 0) == 0 && eq != std::string::npos) {
-      value = arg.substr(eq + 1);
-      arg = arg.substr(0, eq);
-      has_value = true;
-    }
+    cli::Option opt = cli::split_option(argv[i]);
+    const std::string& arg = opt.name;
+    const std::string& value = opt.value;
+    const bool has_value = opt.has_value;
     if (arg == "--help" || arg == "-h") {
       r.options.help = true;
       continue;
@@ -596,10 +585,7 @@ inline CliParse parse_cli(int argc, const char* const* argv) {
     bool known = false;
     for (const char* k : kWithValue) known = known || arg == k;
     if (!known) return fail("unknown option '" + arg + "'");
-    if (!has_value) {
-      if (i + 1 >= argc) return fail("option " + arg + " needs a value");
-      value = argv[++i];
-    }
+    if (!cli::take_value(opt, i, argc, argv)) return fail("option " + arg + " needs a value");
     double d = 0.0;
     if (arg == "--case") {
       if (value == "all") r.options.cases = {PhantomCase::kNone, PhantomCase::kLiuPeng, PhantomCase::kKatsura, PhantomCase::kNldo};

@@ -664,15 +664,10 @@ inline CliParse parse_cli(int argc, const char* const* argv) {
   };
   StudyOptions& s = r.options.study;
   for (int i = 1; i < argc; ++i) {
-    std::string arg = argv[i];
-    std::string value;
-    bool has_value = false;
-    const std::size_t eq = arg.find('=');
-    if (arg.rfind("--", 0) == 0 && eq != std::string::npos) {
-      value = arg.substr(eq + 1);
-      arg = arg.substr(0, eq);
-      has_value = true;
-    }
+    cli::Option opt = cli::split_option(argv[i]);
+    const std::string& arg = opt.name;
+    const std::string& value = opt.value;
+    const bool has_value = opt.has_value;
     if (arg == "--help" || arg == "-h") {
       r.options.help = true;
       continue;
@@ -688,10 +683,7 @@ inline CliParse parse_cli(int argc, const char* const* argv) {
     bool known = false;
     for (const char* k : kWithValue) known = known || arg == k;
     if (!known) return fail("unknown option '" + arg + "'");
-    if (!has_value) {
-      if (i + 1 >= argc) return fail("option " + arg + " needs a value");
-      value = argv[++i];
-    }
+    if (!cli::take_value(opt, i, argc, argv)) return fail("option " + arg + " needs a value");
     double d = 0.0;
     if (arg == "--case") {
       if (value == "all") r.options.cases = {StudyCase::kNone, StudyCase::kLiuPeng, StudyCase::kNldo};

@@ -41,6 +41,33 @@ inline bool parse_double(const std::string& s, double& out) {
   return true;
 }
 
+// One command-line argument split into `--name` and, for `--name=value`, its value.
+struct Option {
+  std::string name, value;
+  bool has_value = false;
+};
+
+inline Option split_option(const char* argument) {
+  Option o;
+  o.name = argument;
+  const std::size_t eq = o.name.find('=');
+  if (o.name.rfind("--", 0) == 0 && eq != std::string::npos) {
+    o.value = o.name.substr(eq + 1);
+    o.name = o.name.substr(0, eq);
+    o.has_value = true;
+  }
+  return o;
+}
+
+// For `--name value`: takes argv[i + 1] as the value. False if there is none.
+inline bool take_value(Option& o, int& i, int argc, const char* const* argv) {
+  if (o.has_value) return true;
+  if (i + 1 >= argc) return false;
+  o.value = argv[++i];
+  o.has_value = true;
+  return true;
+}
+
 }  // namespace cli
 
 namespace json {
