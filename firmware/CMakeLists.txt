@@ -5,3 +5,10 @@ add_library(nldo_firmware INTERFACE)
 add_library(nldo::firmware ALIAS nldo_firmware)
 target_include_directories(nldo_firmware INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(nldo_firmware INTERFACE nldo::hal nldo::nldo)
+
+# Each backend or application variant owns a small CMake fragment beside this file.
+foreach(fragment linux_app)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${fragment}.cmake)
+    include(${CMAKE_CURRENT_SOURCE_DIR}/${fragment}.cmake)
+  endif()
+endforeach()

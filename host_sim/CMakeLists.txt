@@ -11,7 +11,7 @@ target_link_libraries(nldo_scara_study PRIVATE nldo::sim nldo::nldo nldo_build_f
 target_include_directories(nldo_scara_study PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/plot)
 
 # Each further study or tool owns a small CMake fragment beside this file.
-foreach(fragment phantom_study design_tool)
+foreach(fragment phantom_study design_tool can_emulator omni_device identification)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${fragment}.cmake)
     include(${CMAKE_CURRENT_SOURCE_DIR}/${fragment}.cmake)
   endif()

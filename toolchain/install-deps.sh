@@ -17,6 +17,15 @@ packages=(
   binutils-arm-none-eabi qemu-system-arm
   # figures of the SCARA study (PNG through gnuplot's pngcairo terminal)
   gnuplot-nox
+  # URDF import of the design tool
+  liburdfdom-dev
+  # the PHANToM Omni FireWire backend (linked for real; tests use the simulated device)
+  libraw1394-dev
+  # real SocketCAN tests: Debian's kernel booted under QEMU with a busybox initramfs (the
+  # kernel image itself is fetched by toolchain/vcan-vm/, not installed)
+  qemu-system-x86 busybox-static can-utils cpio xz-utils
+  # the aarch64 Linux build and its run under qemu-user
+  g++-aarch64-linux-gnu qemu-user
 )
 
 missing=()
