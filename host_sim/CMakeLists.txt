@@ -2,7 +2,7 @@
 add_library(nldo_sim INTERFACE)
 add_library(nldo::sim ALIAS nldo_sim)
 target_include_directories(nldo_sim INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(nldo_sim INTERFACE nldo::nldo)
+target_link_libraries(nldo_sim INTERFACE nldo::nldo nldo::hal nldo::firmware)
 
 # The SCARA pick-and-place study of section 5 (nldo_sim/scara_study.hpp) as a CLI.
 add_executable(nldo_scara_study apps/scara_study_main.cpp)

@@ -1,8 +1,9 @@
 // The control loop (nldo_fw/control_loop.hpp) over the simulation backend
 // (nldo_hal/sim_backend.hpp):
-//  - the SCARA closed loop through ControlLoop reproduces, bit for bit, the torque sequence of
-//    the section 5 study (host_sim's run_scara_study: JointController::step + StickSlipPlant
-//    called directly), in double, float and Q16.16;
+//  - a plain ControlLoop over SimBackend, set up here from the public pieces, reproduces bit
+//    for bit the torque sequence of the section 5 study (host_sim's run_scara_study, which runs
+//    the same ControlLoop: this proves the study adds nothing to the loop but supervision and
+//    the log), in double, float and Q16.16;
 //  - every fault path ends in kFault with zero torque, the right code and counter; fault
 //    reset returns to waiting-for-enable; the telemetry ring counts dropped records;
 //  - a cycle is allocation-free (counting operator new, as tests/observer/test_allocation.cpp).

@@ -16,8 +16,11 @@
 // loop (host_sim's studies). Time passes in every read(), also when a fault injection makes
 // the sample missing or stale. now_us() = k * period_us.
 //
-// Measurement: q, qd of the plant converted to Scalar with Eigen's cast (round to nearest for
-// fixed::Q), as the studies do; the torque command back to double with cast.
+// Measurement: q, qd of the plant (double) first pass through the Measurement chain (a
+// template parameter: a callable `void(Vec<double, kDof>& q, Vec<double, kDof>& qd)` that adds
+// what a real sensor adds -- encoder quantisation, noise, an offset; the default ExactMeasurement
+// leaves them exact), then are converted to Scalar with Eigen's cast (round to nearest for
+// fixed::Q). The torque command goes back to double with cast.
 //
 // Fault injection (tests): a few scheduled injections by sample index k (0 = the first read).
 //   kNanSample      joint `joint` of q reads NaN, read() returns kOk (the loop must catch it).
@@ -49,12 +52,18 @@ struct SimInjection {
   int joint = 0;                   // the joint (kNanSample, kDeviceFault)
 };
 
+// The identity measurement chain: the controller sees the plant's exact q and qd.
+struct ExactMeasurement {
+  template <class V>
+  void operator()(V& /*q*/, V& /*qd*/) noexcept {}
+};
+
 struct SimBackendConfig {
   double period_s = 1e-3;  // sample period; must be a whole number of microseconds
   bool homed = true;       // false: every sample carries kJointNotHomed
 };
 
-template <class Plant, class ScalarT = double>
+template <class Plant, class ScalarT = double, class Measurement = ExactMeasurement>
 class SimBackend {
  public:
   using Scalar = ScalarT;
@@ -64,7 +73,8 @@ class SimBackend {
   using PlantVector = Vec<double, kDof>;
   static constexpr int kMaxInjections = 8;
 
-  explicit SimBackend(Plant& plant, const SimBackendConfig& config = {}) : plant_(plant), config_(config) {}
+  explicit SimBackend(Plant& plant, const SimBackendConfig& config = {}, Measurement measurement = {})
+      : plant_(plant), config_(config), measure_(measurement) {}
 
   // Schedules an injection; false if the table is full (kMaxInjections) or the joint is out of
   // range. Allowed at any time (tests schedule before or during the run).
@@ -147,7 +157,8 @@ class SimBackend {
       return HalStatus::kOk;
     }
     State s;
-    const PlantVector q = plant_.state().q, qd = plant_.state().qd;
+    PlantVector q = plant_.state().q, qd = plant_.state().qd;
+    measure_(q, qd);
     s.q = q.template cast<Scalar>();
     s.qd = qd.template cast<Scalar>();
     const std::uint8_t bits = static_cast<std::uint8_t>(config_.homed ? kJointValid : (kJointValid | kJointNotHomed));
@@ -195,6 +206,8 @@ class SimBackend {
   bool enabled() const { return enabled_; }
   bool configured() const { return configured_; }
   std::uint32_t sample_index() const { return sample_index_; }
+  Measurement& measurement() { return measure_; }
+  const Plant& plant() const { return plant_; }
 
  private:
   const SimInjection* active(SimFault kind, std::uint32_t k) const noexcept {
@@ -211,6 +224,7 @@ class SimBackend {
 
   Plant& plant_;
   SimBackendConfig config_;
+  Measurement measure_;
   std::uint64_t period_us_ = 0;
   HalCounters counters_{};
   SimInjection injections_[kMaxInjections] = {};

@@ -4,8 +4,9 @@
 // Include nldo/fixed.hpp before this header (it does so itself, first): the controller can run
 // in double, float or the fixed-point Q format below.
 //
-// Loop per sample k (period dt, default 1 ms): measure (exact q, qd) -> JointController::step
-// in the chosen scalar (computed torque (62), Kp = 1.4 I, Kd = 0.5 I, u = tau_ctc - tau_d^) ->
+// Loop per sample k (period dt, default 1 ms), run by the firmware's ControlLoop over the
+// simulation backend (the same loop code as on a joint controller): measure (exact q, qd) ->
+// validity checks -> JointController::step in the chosen scalar (computed torque (62), Kp = 1.4 I, Kd = 0.5 I, u = tau_ctc - tau_d^) ->
 // the double plant (StickSlipPlant: RK4, `substeps` >= 10 per sample, ZOH torque, joint
 // friction with stick-slip, payload (73)) advances one period. Joint 2 is locked at 0, so the
 // coordinates are (q1, q3).
@@ -73,11 +74,14 @@
 
 #include "nldo/fixed.hpp"  // before any Eigen code instantiates with Q
 #include "nldo/nldo.hpp"
+#include "nldo_fw/control_loop.hpp"
+#include "nldo_hal/sim_backend.hpp"
 
 #include <algorithm>
 #include <cinttypes>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -269,10 +273,61 @@ Vec<double, 2> to_dbl(const Vec<Scalar, 2>& v) {
   return Vec<double, 2>(to_double(v(0)), to_double(v(1)));
 }
 
-// Closed loop: `ctl` runs in Scalar; `y_minv(q)` returns Y M^-1(q) in double for the limit.
-template <class Scalar, class Controller, class YMinv>
-PhantomResult run_loop(Controller& ctl, const PhantomOptions& o, YMinv&& y_minv) {
+inline PhantomResult failed(const PhantomOptions& o, const std::string& msg) {
+  PhantomResult r;
+  r.study_case = o.study_case;
+  r.scalar = o.scalar;
+  r.stable = false;
+  r.message = msg;
+  return r;
+}
+
+// The study's plant behind the SimBackend plant interface (nldo_hal/sim_backend.hpp):
+// StickSlipPlant with the study's substeps and payload (73). It remembers the interval it last
+// advanced (start state, applied torque, friction at the start, payload), from which the study
+// computes the true disturbance of that interval.
+class StudyPlant {
+ public:
+  static constexpr int kDof = 2;
   using V2 = Vec<double, 2>;
+  using Plant = StickSlipPlant<model::Phantom<double>>;
+  struct Interval {
+    V2 q = V2::Zero(), qd = V2::Zero(), u = V2::Zero(), friction = V2::Zero(), tau_ext = V2::Zero();
+  };
+
+  StudyPlant(const model::Phantom<double>& m, const FrictionModel<2>& f, double m_g_l1, int substeps)
+      : plant_(m, f), m_g_l1_(m_g_l1), substeps_(substeps) {}
+
+  const Plant::State& state() const { return plant_.state(); }
+  V2 external(const V2& q) const { return V2(0.0, m_g_l1_ * std::sin(q(1))); }
+  void advance(const V2& tau, double period_s) {
+    last_.q = plant_.state().q;
+    last_.qd = plant_.state().qd;
+    last_.u = tau;
+    last_.tau_ext = external(last_.q);
+    plant_.advance(tau, period_s, substeps_, [this](const V2& q) { return external(q); });
+    last_.friction = plant_.interval_start_friction();
+  }
+  const Interval& last_interval() const { return last_; }
+  const Plant::Stats& stats() const { return plant_.stats(); }
+
+ private:
+  Plant plant_;
+  double m_g_l1_;
+  int substeps_;
+  Interval last_{};
+};
+
+// Closed loop: THE firmware control loop (nldo_fw/control_loop.hpp) over the simulation
+// backend: per cycle k the backend's read advances the plant from t_{k-1} to t_k under the held
+// torque and samples it exactly, then ControlLoop validates the sample, steps `ctl` (in Scalar)
+// and writes the torque. Row k of the log is completed in cycle k + 1, once interval k is
+// integrated. `y_minv(q)` returns Y M^-1(q) in double for the sampled-data limit.
+template <class Scalar, class Controller, class YMinv>
+PhantomResult run_loop(Controller& ctl, const typename Controller::Config& cfg, const PhantomOptions& o, YMinv&& y_minv) {
+  using V2 = Vec<double, 2>;
+  using Backend = hal::SimBackend<StudyPlant, Scalar>;
+  using Loop = fw::ControlLoop<Backend, Controller, 16>;
   PhantomResult res;
   res.study_case = o.study_case;
   res.scalar = o.scalar;
@@ -281,9 +336,18 @@ PhantomResult run_loop(Controller& ctl, const PhantomOptions& o, YMinv&& y_minv)
   const model::Phantom<double> ctl_model_d;  // central values, for the true tau_d
   model::Phantom<double>::Data pd{}, cd{};
   model::DynamicsTerms<double, 2> pt{}, ct{};
-  StickSlipPlant<model::Phantom<double>> plant(plant_model, o.friction ? omni_friction() : FrictionModel<2>{});
   const double m_g_l1 = (o.payload_sign_printed ? 1.0 : -1.0) * o.payload_mass_kg * kGravity * res.plant_parameters.l1;
-  auto external = [m_g_l1](const V2& q) { return V2(0.0, m_g_l1 * std::sin(q(1))); };
+  StudyPlant plant(plant_model, o.friction ? omni_friction() : FrictionModel<2>{}, m_g_l1, o.substeps);
+  hal::SimBackendConfig backend_config;
+  backend_config.period_s = o.period_s;
+  Backend backend(plant, backend_config);
+  auto loop = std::make_unique<Loop>(backend, ctl);
+  if (loop->configure(typename Loop::Config{}, cfg) != fw::LoopError::kNone) {
+    return loop->controller_config_error() != observer::ConfigError::kNone
+               ? failed(o, std::string("controller configuration rejected: ") + observer::to_string(loop->controller_config_error()))
+               : failed(o, std::string("simulation backend rejected the configuration: ") + hal::to_string(loop->backend_config_status()));
+  }
+  loop->request_enable();  // acted on in cycle 0, which already steps the controller
 
   const double dt = o.period_s;
   const long n = std::lround(o.duration_s / dt);
@@ -295,75 +359,95 @@ PhantomResult run_loop(Controller& ctl, const PhantomOptions& o, YMinv&& y_minv)
   const long progress_every = n >= 10 ? n / 10 : 1;
   fixed::reset_counters();
 
+  SampleLog row{};  // row k - 1, waiting for its interval
+  bool row_pending = false;
+  // Completes the pending row from the interval the plant just integrated: the true
+  // disturbance relative to the controller's model at the start of the interval.
+  auto complete_row = [&]() {
+    const StudyPlant::Interval& iv = plant.last_interval();
+    model::compute_terms(plant_model, pd, iv.q, iv.qd, pt);
+    model::compute_terms(ctl_model_d, cd, iv.q, iv.qd, ct);
+    const V2 qdd = pt.mass.diagonal().cwiseInverse().cwiseProduct(iv.u + iv.friction + iv.tau_ext - pt.nonlinear);  // M diagonal
+    const V2 tau_d = ct.mass * qdd + ct.nonlinear - iv.u;
+    res.min_plant_m11 = std::min(res.min_plant_m11, pt.mass(0, 0));
+    for (int i = 0; i < 2; ++i) row.tau_d[i] = tau_d(i);
+    digest.add(row.t);
+    for (const double* a : {row.q, row.q_ref, row.tau_d, row.tau_hat, row.u})
+      for (int i = 0; i < 2; ++i) digest.add(a[i]);
+    if (o.keep_log) res.log.push_back(row);
+    ++res.samples;
+    for (int i = 0; i < 2; ++i) {
+      sum_e(i) += (row.q_ref[i] - row.q[i]) * (row.q_ref[i] - row.q[i]);
+      sum_d(i) += (tau_d(i) - row.tau_hat[i]) * (tau_d(i) - row.tau_hat[i]);
+      sum_t(i) += tau_d(i) * tau_d(i);
+    }
+    ++n_rms;
+    row_pending = false;
+  };
+  // After an interval: the arm must stay in the workspace where the model holds.
+  auto plant_left_workspace = [&](double t) {
+    const auto& ns = plant.state();
+    const bool finite = std::isfinite(ns.q(0)) && std::isfinite(ns.q(1)) && std::isfinite(ns.qd(0)) && std::isfinite(ns.qd(1));
+    model::compute_terms(plant_model, pd, ns.q, ns.qd, pt);
+    if (finite && std::fabs(ns.q(0)) <= o.q_bound && std::fabs(ns.q(1)) <= o.q_bound && pt.mass(0, 0) > 0.0) return false;
+    res.stable = false;
+    res.diverged_at_s = t;
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "diverged: the arm left the workspace (|q| > %.3g, M11 <= 0 or non-finite; q3 = %.3f rad)",
+                  o.q_bound, ns.q(1));
+    res.message = at_time(buf, t);
+    return true;
+  };
+
   for (long k = 0; k <= n; ++k) {
     const double t = static_cast<double>(k) * dt;
-    const auto s = plant.state();
     const control::Reference<double, 2> ref = o.reference.at(t);
     control::Reference<Scalar, 2> rs;
     rs.q = to_scalar<Scalar>(ref.q);
     rs.qd = to_scalar<Scalar>(ref.qd);
     rs.qdd = to_scalar<Scalar>(ref.qdd);
-    const auto out = ctl.step(to_scalar<Scalar>(s.q), to_scalar<Scalar>(s.qd), rs);
-    if (out.error != StepError::kNone) {
+    const auto r = loop->cycle(rs);
+    typename Loop::Record telemetry_record;
+    while (loop->telemetry().pop(telemetry_record)) {
+    }
+    if (row_pending) {
+      complete_row();
+      if (plant_left_workspace(t)) break;
+    }
+    if (r.state != fw::LoopState::kRunning) {
+      std::string what = std::string("control loop fault (") + fw::to_string(r.error);
+      if (r.error == fw::LoopError::kControllerFault) what += std::string(": ") + to_string(r.step_error);
       res.stable = false;
       res.diverged_at_s = t;
-      res.message = at_time(std::string("controller fault (") + to_string(out.error) + ")", t);
+      res.message = at_time(what + ")", t);
       break;
     }
-    const V2 u = to_dbl(out.torque_command), tau_hat = to_dbl(out.tau_hat);
+    const V2 u = to_dbl(r.torque), tau_hat = to_dbl(r.tau_hat);
     if (!(std::fabs(tau_hat(0)) <= o.tau_hat_bound) || !(std::fabs(tau_hat(1)) <= o.tau_hat_bound)) {
       res.stable = false;
       res.diverged_at_s = t;
       res.message = at_time("diverged: |tau_d^| exceeded " + std::to_string(o.tau_hat_bound) + " N.m", t);
       break;
     }
+    const auto& s = plant.state();
     if (o.study_case != PhantomCase::kNone)
       res.dt_lambda_max = std::max(res.dt_lambda_max, dt * lambda_max_2x2(y_minv(s.q)));
-
-    const V2 tau_ext = external(s.q);
-    plant.advance(u, dt, o.substeps, external);
-    // True disturbance relative to the controller's model at the start of the interval.
-    const V2 f = plant.interval_start_friction();
-    model::compute_terms(plant_model, pd, s.q, s.qd, pt);
-    model::compute_terms(ctl_model_d, cd, s.q, s.qd, ct);
-    const V2 qdd = pt.mass.diagonal().cwiseInverse().cwiseProduct(u + f + tau_ext - pt.nonlinear);  // M diagonal
-    const V2 tau_d = ct.mass * qdd + ct.nonlinear - u;
-    res.min_plant_m11 = std::min(res.min_plant_m11, pt.mass(0, 0));
-
-    SampleLog row{};
+    row = SampleLog{};
     row.t = t;
     for (int i = 0; i < 2; ++i) {
       row.q[i] = s.q(i);
       row.q_ref[i] = ref.q(i);
-      row.tau_d[i] = tau_d(i);
       row.tau_hat[i] = tau_hat(i);
       row.u[i] = u(i);
     }
-    digest.add(row.t);
-    for (const double* a : {row.q, row.q_ref, row.tau_d, row.tau_hat, row.u})
-      for (int i = 0; i < 2; ++i) digest.add(a[i]);
-    if (o.keep_log) res.log.push_back(row);
-    ++res.samples;
+    row_pending = true;
     res.max_abs_u = res.max_abs_u.cwiseMax(u.cwiseAbs());
-    sum_e += (ref.q - s.q).cwiseAbs2();
-    sum_d += (tau_d - tau_hat).cwiseAbs2();
-    sum_t += tau_d.cwiseAbs2();
-    ++n_rms;
-
-    const auto& ns = plant.state();
-    const bool finite = std::isfinite(ns.q(0)) && std::isfinite(ns.q(1)) && std::isfinite(ns.qd(0)) && std::isfinite(ns.qd(1));
-    model::compute_terms(plant_model, pd, ns.q, ns.qd, pt);
-    if (!finite || std::fabs(ns.q(0)) > o.q_bound || std::fabs(ns.q(1)) > o.q_bound || !(pt.mass(0, 0) > 0.0)) {
-      res.stable = false;
-      res.diverged_at_s = t + dt;
-      char buf[200];
-      std::snprintf(buf, sizeof buf,
-                    "diverged: the arm left the workspace (|q| > %.3g, M11 <= 0 or non-finite; q3 = %.3f rad)",
-                    o.q_bound, ns.q(1));
-      res.message = at_time(buf, t + dt);
-      break;
-    }
     if (o.progress && (k % progress_every == 0 || k == n)) o.progress(static_cast<double>(k) / static_cast<double>(n > 0 ? n : 1));
+  }
+  if (row_pending) {  // the last sample's interval: the plant runs on under the held torque
+    plant.advance(backend.applied_torque(), dt);
+    complete_row();
+    plant_left_workspace(static_cast<double>(n + 1) * dt);
   }
 
   res.digest = digest.value();
@@ -383,15 +467,6 @@ PhantomResult run_loop(Controller& ctl, const PhantomOptions& o, YMinv&& y_minv)
   return res;
 }
 
-inline PhantomResult failed(const PhantomOptions& o, const std::string& msg) {
-  PhantomResult r;
-  r.study_case = o.study_case;
-  r.scalar = o.scalar;
-  r.stable = false;
-  r.message = msg;
-  return r;
-}
-
 template <class Scalar>
 PhantomResult run_in(const PhantomOptions& o) {
   using Model = model::Phantom<Scalar>;
@@ -406,19 +481,12 @@ PhantomResult run_in(const PhantomOptions& o) {
     cfg.gains.kv = to_scalar<Scalar>(Vec<double, 2>::Constant(o.kd));
     cfg.observer.period_s = o.period_s;
   };
-  auto configure_or_fail = [&](auto& ctl, const auto& cfg, PhantomResult& r) {
-    const observer::ConfigError e = ctl.configure(cfg);
-    if (e == observer::ConfigError::kNone) return true;
-    r = failed(o, std::string("controller configuration rejected: ") + observer::to_string(e));
-    return false;
-  };
   // Y M^-1 in double for the sampled-data limit (constant for the diagonal-inertia observers).
   auto constant_l = [&](const SquareMat<double, 2>& y) {
     const SquareMat<double, 2> l = y * SquareMat<double, 2>(m_nominal.cwiseInverse().asDiagonal());
     return [l](const Vec<double, 2>&) { return l; };
   };
 
-  PhantomResult r;
   switch (o.study_case) {
     case PhantomCase::kNone:
     case PhantomCase::kNldo: {
@@ -429,7 +497,6 @@ PhantomResult run_in(const PhantomOptions& o) {
       cfg.compensation = o.study_case == PhantomCase::kNone ? control::Compensation::kNone
                                                             : control::Compensation::kSharedModel;
       cfg.observer.y = observer::scalar_gain<2>(o.y);
-      if (!configure_or_fail(ctl, cfg, r)) return r;
       const SquareMat<double, 2> y = cfg.observer.y;
       auto y_minv = [&](const Vec<double, 2>& q) {
         model::Phantom<double>::Data d{};
@@ -437,7 +504,7 @@ PhantomResult run_in(const PhantomOptions& o) {
         model::compute_terms(ctl_model_d, d, q, Vec<double, 2>::Zero(), t);
         return SquareMat<double, 2>(y * t.mass.inverse());
       };
-      return run_loop<Scalar>(ctl, o, y_minv);
+      return run_loop<Scalar>(ctl, cfg, o, y_minv);
     }
     case PhantomCase::kLiuPeng:
     case PhantomCase::kKatsura: {
@@ -454,8 +521,7 @@ PhantomResult run_in(const PhantomOptions& o) {
         base_config(cfg);
         cfg.compensation = control::Compensation::kSeparateModel;
         cfg.observer.y = y;
-        if (!configure_or_fail(ctl, cfg, r)) return r;
-        return run_loop<Scalar>(ctl, o, constant_l(y));
+        return run_loop<Scalar>(ctl, cfg, o, constant_l(y));
       };
       if (o.study_case == PhantomCase::kKatsura && o.katsura_nhat_zero) return run_with(DiagNoN(m_nominal));
       return run_with(Diag(m_nominal, ctl_model));

@@ -1,10 +1,12 @@
 // The SCARA pick-and-place study of section 5 as a reusable function, plus the command-line
 // parser of nldo_scara_study (kept here so that tests can call it directly).
 //
-// Loop per sample k (period dt, default 1 ms): measure (optional encoder quantisation and
-// seeded Gaussian noise) -> JointController::step (computed torque (62), Kp = 2I, Kv = 1.5I,
-// u = tau_ctc - tau_d^, torque limits) -> the plant (StickSlipPlant: RK4, `substeps` >= 10 per
-// sample, ZOH torque, coupled stick-slip friction (63), payload (64)) advances one period.
+// Loop per sample k (period dt, default 1 ms), run by the firmware's ControlLoop over the
+// simulation backend (the same loop code as on a joint controller): measure (optional encoder
+// quantisation and seeded Gaussian noise) -> validity checks -> JointController::step (computed
+// torque (62), Kp = 2I, Kv = 1.5I, u = tau_ctc - tau_d^, torque limits) -> write; the plant
+// (StickSlipPlant: RK4, `substeps` >= 10 per sample, ZOH torque, coupled stick-slip friction
+// (63), payload (64)) advances one period under the held torque.
 // Logged per sample: t, q (true), q_ref, tau_d (true: friction + J^T F as in (64), at the plant
 // state at t_k under the torque applied from t_k; for a stuck joint the friction is its holding
 // torque), tau_d^, u. RMS over 0 <= t <= T (errata) of q_ref - q (Table 3) and tau_d - tau_d^
@@ -35,6 +37,7 @@
 #include <cstring>
 #include <functional>
 #include <limits>
+#include <memory>
 #include <random>
 #include <string>
 #include <type_traits>
@@ -42,6 +45,8 @@
 
 #include "nldo/fixed.hpp"  // before nldo.hpp: Q must meet Eigen through q_eigen.hpp
 #include "nldo/nldo.hpp"
+#include "nldo_fw/control_loop.hpp"
+#include "nldo_hal/sim_backend.hpp"
 #include "nldo_sim/friction.hpp"
 #include "nldo_sim/payload.hpp"
 #include "nldo_sim/pick_and_place.hpp"
@@ -205,26 +210,99 @@ inline std::string format_time(const char* what, double t) {
   return buf;
 }
 
+// The study's plant behind the SimBackend plant interface (nldo_hal/sim_backend.hpp):
+// StickSlipPlant with the study's substeps and payload (64). It remembers, for the interval it
+// last advanced, the true disturbance tau_d = friction + J^T F at the interval's start (what the
+// log and Table 4 compare tau_d^ with).
+class StudyPlant {
+ public:
+  static constexpr int kDof = 4;
+  using V4 = Vec<double, 4>;
+  using Plant = StickSlipPlant<model::Scara<double>>;
+
+  StudyPlant(const model::Scara<double>& m, const FrictionModel<4>& f, double payload_n, int substeps)
+      : model_(m), plant_(m, f), wrench_(scara_payload_wrench(payload_n)), substeps_(substeps) {}
+
+  const Plant::State& state() const { return plant_.state(); }
+  void advance(const V4& tau, double period_s) {
+    const V4 payload = payload_torque(model_, plant_.state().q, wrench_);
+    plant_.advance(tau, period_s, substeps_, [&](const V4& q) { return payload_torque(model_, q, wrench_); });
+    last_disturbance_ = plant_.interval_start_friction() + payload;
+  }
+  const V4& last_interval_disturbance() const { return last_disturbance_; }
+  const Plant::Stats& stats() const { return plant_.stats(); }
+
+ private:
+  const model::Scara<double>& model_;
+  Plant plant_;
+  V4 wrench_;
+  int substeps_;
+  V4 last_disturbance_ = V4::Zero();
+};
+
+// The study's sensor: seeded Gaussian noise on q (then qd), then encoder quantisation of q (the
+// prismatic joint on a screw of `prismatic_lead_m` per revolution). Keeps what it delivered last
+// (the log's q_meas, qd_meas).
+class StudyMeasurement {
+ public:
+  using V4 = Vec<double, 4>;
+  explicit StudyMeasurement(const StudyOptions& o)
+      : noise_(o.seed), noise_std_(o.noise_std), velocity_noise_std_(o.velocity_noise_std),
+        quantize_(o.quantization_counts > 0.0) {
+    if (quantize_) {
+      const double rev = 2.0 * kStudyPi / o.quantization_counts;
+      resolution_ << rev, rev, o.prismatic_lead_m / o.quantization_counts, rev;
+    }
+  }
+  void operator()(V4& q, V4& qd) {
+    if (noise_std_ > 0.0)
+      for (int i = 0; i < 4; ++i) q(i) += noise_std_ * noise_.next();
+    if (velocity_noise_std_ > 0.0)
+      for (int i = 0; i < 4; ++i) qd(i) += velocity_noise_std_ * noise_.next();
+    if (quantize_)
+      for (int i = 0; i < 4; ++i) q(i) = std::round(q(i) / resolution_(i)) * resolution_(i);
+    last_q = q;
+    last_qd = qd;
+  }
+  V4 last_q = V4::Zero(), last_qd = V4::Zero();
+
+ private:
+  Gaussian noise_;
+  double noise_std_, velocity_noise_std_;
+  bool quantize_;
+  V4 resolution_ = V4::Zero();
+};
+
+// The closed loop of the study: THE firmware control loop (nldo_fw/control_loop.hpp) over the
+// simulation backend, i.e. per cycle k: backend read (the plant advances from t_{k-1} to t_k
+// under the held torque, then is sampled through StudyMeasurement) -> validity checks ->
+// JointController::step -> backend write. The study adds only the supervision a simulator
+// needs (divergence and ringing detectors) and the log. Row k of the log is completed in cycle
+// k + 1, when the plant has integrated interval k and its true disturbance is known.
 template <class Controller>
-StudyResult run_loop(Controller& ctl, const model::Scara<double>& plant_model, const StudyOptions& o) {
+StudyResult run_loop(Controller& ctl, const typename Controller::Config& cfg, const model::Scara<double>& plant_model,
+                     const StudyOptions& o) {
   using V4 = Vec<double, 4>;
   using S = typename Controller::Scalar;
-  using VS = Vec<S, 4>;
+  using Backend = hal::SimBackend<StudyPlant, S, StudyMeasurement>;
+  using Loop = fw::ControlLoop<Backend, Controller, 16>;
   StudyResult res;
   res.study_case = o.study_case;
   res.scalar = scalar_kind<S>();
-  FrictionModel<4> friction = o.friction ? scara_friction_table2() : FrictionModel<4>{};
-  StickSlipPlant<model::Scara<double>> plant(plant_model, friction);
-  const V4 theta_final = (V4() << kStudyPi / 5, kStudyPi / 8, 0.01, kStudyPi / 6).finished();
-  const V4 wrench = scara_payload_wrench(o.payload_n);
-  auto external = [&](const V4& q) { return payload_torque(plant_model, q, wrench); };
-
-  Gaussian noise(o.seed);
-  V4 resolution = V4::Zero();
-  if (o.quantization_counts > 0.0) {
-    const double rev = 2.0 * kStudyPi / o.quantization_counts;
-    resolution << rev, rev, o.prismatic_lead_m / o.quantization_counts, rev;
+  StudyPlant plant(plant_model, o.friction ? scara_friction_table2() : FrictionModel<4>{}, o.payload_n, o.substeps);
+  hal::SimBackendConfig backend_config;
+  backend_config.period_s = o.period_s;
+  Backend backend(plant, backend_config, StudyMeasurement(o));
+  auto loop = std::make_unique<Loop>(backend, ctl);  // ~3 KiB of telemetry ring: not on the stack
+  if (loop->configure(typename Loop::Config{}, cfg) != fw::LoopError::kNone) {
+    res.stable = false;
+    res.message = loop->controller_config_error() != observer::ConfigError::kNone
+                      ? std::string("controller configuration rejected: ") + observer::to_string(loop->controller_config_error())
+                      : std::string("simulation backend rejected the configuration: ") + hal::to_string(loop->backend_config_status());
+    return res;
   }
+  loop->request_enable();  // acted on in cycle 0, which already steps the controller
+  const V4 theta_final = (V4() << kStudyPi / 5, kStudyPi / 8, 0.01, kStudyPi / 6).finished();
 
   const double dt = o.period_s;
   const long n_rms = std::lround(o.duration_s / dt);               // samples 0..n_rms in the RMS
@@ -241,110 +319,117 @@ StudyResult run_loop(Controller& ctl, const model::Scara<double>& plant_model, c
   V4 th_prev1 = V4::Zero(), th_prev2 = V4::Zero();
   if constexpr (fixed::is_q_v<S>) fixed::reset_counters();
 
+  SampleLog row{};  // row k - 1, waiting for its interval's disturbance
+  bool row_pending = false;
+  auto complete_row = [&](long k_row) {
+    const V4& tau_d = plant.last_interval_disturbance();
+    for (int i = 0; i < 4; ++i) row.tau_d[i] = tau_d(i);
+    digest.add(row.t);
+    for (const double* a : {row.q, row.q_ref, row.tau_d, row.tau_hat, row.u})
+      for (int i = 0; i < 4; ++i) digest.add(a[i]);
+    if (o.keep_log) res.log.push_back(row);
+    ++res.samples;
+    if (k_row <= n_rms) {
+      for (int i = 0; i < 4; ++i) {
+        sum_e(i) += (row.q_ref[i] - row.q[i]) * (row.q_ref[i] - row.q[i]);
+        sum_d(i) += (row.tau_d[i] - row.tau_hat[i]) * (row.tau_d[i] - row.tau_hat[i]);
+      }
+      ++n_in_rms;
+    }
+    row_pending = false;
+  };
+  auto fail = [&](double t, const std::string& message) {
+    res.stable = false;
+    res.diverged_at_s = t;
+    res.message = message;
+  };
+
   for (long k = 0; k <= n_total; ++k) {
     const double t = static_cast<double>(k) * dt;
-    const auto s = plant.state();
-    V4 qm = s.q, qdm = s.qd;
-    if (o.noise_std > 0.0)
-      for (int i = 0; i < 4; ++i) qm(i) += o.noise_std * noise.next();
-    if (o.velocity_noise_std > 0.0)
-      for (int i = 0; i < 4; ++i) qdm(i) += o.velocity_noise_std * noise.next();
-    if (o.quantization_counts > 0.0)
-      for (int i = 0; i < 4; ++i) qm(i) = std::round(qm(i) / resolution(i)) * resolution(i);
-
     const control::Reference<double, 4> ref = pick_and_place<4>(theta_final, o.duration_s, t);
     control::Reference<S, 4> ref_s;
     ref_s.q = ref.q.template cast<S>();
     ref_s.qd = ref.qd.template cast<S>();
     ref_s.qdd = ref.qdd.template cast<S>();
-    const auto out_s = ctl.step(VS(qm.template cast<S>()), VS(qdm.template cast<S>()), ref_s);
-    struct {
-      V4 tau_hat, torque_command;
-      StepError error;
-    } const out{out_s.tau_hat.template cast<double>(), out_s.torque_command.template cast<double>(), out_s.error};
-    if (out.error != StepError::kNone) {
-      res.stable = false;
-      res.diverged_at_s = t;
-      res.message = format_time((std::string("controller fault (") + to_string(out.error) + ")").c_str(), t);
+    const auto r = loop->cycle(ref_s);
+    typename Loop::Record telemetry_record;
+    while (loop->telemetry().pop(telemetry_record)) {
+    }
+    if (row_pending) complete_row(k - 1);
+
+    const auto& s = plant.state();
+    bool plant_bad = false;
+    for (int i = 0; i < 4; ++i)
+      if (!std::isfinite(s.q(i)) || !std::isfinite(s.qd(i)) || std::fabs(s.q(i)) > o.q_bound) plant_bad = true;
+    if (plant_bad) {
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "diverged: |q| exceeded %.3g (or the state became non-finite) at t = %.3f s",
+                    o.q_bound, t);
+      fail(t, buf);
       break;
     }
+    if (r.state != fw::LoopState::kRunning) {
+      std::string what = std::string("control loop fault (") + fw::to_string(r.error);
+      if (r.error == fw::LoopError::kControllerFault) what += std::string(": ") + to_string(r.step_error);
+      fail(t, format_time((what + ")").c_str(), t));
+      break;
+    }
+    const V4 tau_hat = r.tau_hat.template cast<double>(), u = r.torque.template cast<double>();
     bool bad = false;
     for (int i = 0; i < 4; ++i)
-      if (!std::isfinite(out.tau_hat(i)) || std::fabs(out.tau_hat(i)) > o.tau_hat_bound) bad = true;
+      if (!std::isfinite(tau_hat(i)) || std::fabs(tau_hat(i)) > o.tau_hat_bound) bad = true;
     if (bad) {
-      res.stable = false;
-      res.diverged_at_s = t;
       char buf[200];
       std::snprintf(buf, sizeof buf, "diverged: |tau_d^| exceeded %.3g at t = %.3f s", o.tau_hat_bound, t);
-      res.message = buf;
+      fail(t, buf);
       break;
     }
     if (o.ringing_bound > 0.0 && k >= 2) {
-      const V4 a = (out.tau_hat - 2.0 * th_prev1 + th_prev2).cwiseAbs() / 4.0;
+      const V4 a = (tau_hat - 2.0 * th_prev1 + th_prev2).cwiseAbs() / 4.0;
       V4& slot = ring_sq[static_cast<std::size_t>(k % ring_window)];
       ring_sum += a.cwiseAbs2() - slot;
       slot = a.cwiseAbs2();
       res.max_ringing = res.max_ringing.cwiseMax((ring_sum.cwiseMax(0.0) / static_cast<double>(ring_window)).cwiseSqrt());
-      for (int i = 0; i < 4; ++i) {
+      for (int i = 0; i < 4 && res.stable; ++i) {
         if (res.max_ringing(i) > o.ringing_bound) {
-          res.stable = false;
-          res.diverged_at_s = t;
           char buf[260];
           std::snprintf(buf, sizeof buf,
                         "sampled-data instability: tau_d^ of joint %d oscillates at the Nyquist rate "
                         "(RMS %.3g > %.3g over %.3g s) at t = %.3f s; check dt*lambda_max(Y M^-1) < 2 "
                         "(or the measurement noise)",
                         i + 1, res.max_ringing(i), o.ringing_bound, o.ringing_window_s, t);
-          res.message = buf;
-          break;
+          fail(t, buf);
         }
       }
       if (!res.stable) break;
     }
     th_prev2 = th_prev1;
-    th_prev1 = out.tau_hat;
-    const V4 payload = external(s.q);
-    plant.advance(out.torque_command, dt, o.substeps, external);
-    const V4 tau_d = plant.interval_start_friction() + payload;
+    th_prev1 = tau_hat;
 
-    SampleLog row{};
+    row = SampleLog{};
     row.t = t;
     for (int i = 0; i < 4; ++i) {
       row.q[i] = s.q(i);
       row.q_ref[i] = ref.q(i);
-      row.tau_d[i] = tau_d(i);
-      row.tau_hat[i] = out.tau_hat(i);
-      row.u[i] = out.torque_command(i);
-      row.q_meas[i] = qm(i);
-      row.qd_meas[i] = qdm(i);
+      row.tau_hat[i] = tau_hat(i);
+      row.u[i] = u(i);
+      row.q_meas[i] = backend.measurement().last_q(i);
+      row.qd_meas[i] = backend.measurement().last_qd(i);
     }
-    digest.add(row.t);
-    for (const double* a : {row.q, row.q_ref, row.tau_d, row.tau_hat, row.u})
-      for (int i = 0; i < 4; ++i) digest.add(a[i]);
-    if (o.keep_log) res.log.push_back(row);
-    ++res.samples;
-    res.max_abs_u = res.max_abs_u.cwiseMax(out.torque_command.cwiseAbs());
-    if (k <= n_rms) {
-      sum_e += (ref.q - s.q).cwiseAbs2();
-      sum_d += (tau_d - out.tau_hat).cwiseAbs2();
-      ++n_in_rms;
-    }
-
-    const auto& ns = plant.state();
-    bool plant_bad = false;
-    for (int i = 0; i < 4; ++i)
-      if (!std::isfinite(ns.q(i)) || !std::isfinite(ns.qd(i)) || std::fabs(ns.q(i)) > o.q_bound) plant_bad = true;
-    if (plant_bad) {
-      res.stable = false;
-      res.diverged_at_s = t + dt;
-      char buf[200];
-      std::snprintf(buf, sizeof buf, "diverged: |q| exceeded %.3g (or the state became non-finite) at t = %.3f s",
-                    o.q_bound, t + dt);
-      res.message = buf;
-      break;
-    }
+    row_pending = true;
+    res.max_abs_u = res.max_abs_u.cwiseMax(u.cwiseAbs());
     if (o.progress && (k % progress_every == 0 || k == n_total))
       o.progress(static_cast<double>(k) / static_cast<double>(n_total > 0 ? n_total : 1));
+  }
+  if (row_pending) {  // the last sample's interval: the plant runs on under the held torque
+    plant.advance(backend.applied_torque(), dt);
+    complete_row(n_total);
+    const auto& s = plant.state();
+    for (int i = 0; i < 4; ++i)
+      if (!std::isfinite(s.q(i)) || !std::isfinite(s.qd(i)) || std::fabs(s.q(i)) > o.q_bound) {
+        fail(static_cast<double>(n_total + 1) * dt, "diverged: |q| exceeded the bound after the last sample");
+        break;
+      }
   }
 
   res.digest = digest.value();
@@ -445,17 +530,11 @@ StudyResult run_scara_study(const StudyOptions& o) {
     c.torque_limit = cfg.torque_limit;
     c.observer = cfg.observer;
     c.compensation = control::Compensation::kSeparateModel;
-    const observer::ConfigError ce = ctl.configure(c);
-    if (ce != observer::ConfigError::kNone)
-      return detail::config_failure<Scalar>(o, std::string("controller configuration rejected: ") + observer::to_string(ce));
-    return detail::run_loop(ctl, plant_model, o);
+    return detail::run_loop(ctl, c, plant_model, o);
   }
   Shared ctl(ctl_model);
   cfg.compensation = o.study_case == StudyCase::kNone ? control::Compensation::kNone : control::Compensation::kSharedModel;
-  const observer::ConfigError ce = ctl.configure(cfg);
-  if (ce != observer::ConfigError::kNone)
-    return detail::config_failure<Scalar>(o, std::string("controller configuration rejected: ") + observer::to_string(ce));
-  return detail::run_loop(ctl, plant_model, o);
+  return detail::run_loop(ctl, cfg, plant_model, o);
 }
 
 // The same, with the scalar chosen at run time.
