@@ -12,7 +12,7 @@ function(nldo_add_gtest name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endfunction()
 
-foreach(dir lint fixed model observer sim phantom design hal packaging cross can vcan can_emulator omni ident firmware)
+foreach(dir lint fixed model observer sim phantom design hal packaging cross vcan can can_emulator omni ident firmware)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

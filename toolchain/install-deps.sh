@@ -23,7 +23,7 @@ packages=(
   libraw1394-dev
   # real SocketCAN tests: Debian's kernel booted under QEMU with a busybox initramfs (the
   # kernel image itself is fetched by toolchain/vcan-vm/, not installed)
-  qemu-system-x86 busybox-static can-utils cpio xz-utils
+  qemu-system-x86 busybox-static can-utils cpio xz-utils iproute2
   # the aarch64 Linux build and its run under qemu-user
   g++-aarch64-linux-gnu qemu-user
 )
