@@ -1,0 +1,405 @@
+// Inside the vcan VM (nldo_add_vcan_test): the project's SocketCanTransport and CanBackend on
+// real kernel sockets. Drives are the test's scripted fake drives (fake_cia402_drive.hpp), each
+// on its own SocketCanTransport, served by a second thread; the master runs a 1 kHz loop on
+// CLOCK_MONOTONIC. Checks counts and losses, not deadlines (emulation jitter is 3-20 ms).
+//
+//   nldo_can_vcan_check <vcan0> <vcan1> <vcan2-rate-limited>   transport + backend checks
+//   nldo_can_vcan_check loop <vcan0> <summary-file>              one FD run, for candump
+//   nldo_can_vcan_check decode <candump.log> <summary-file>      host: decode the log
+// Exit 0 when every check passed.
+#include <time.h>
+
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "fake_cia402_drive.hpp"
+#include "nldo_hal/can/can_backend.hpp"
+#include "nldo_hal/can/can_config_json.hpp"
+#include "nldo_hal/can/monotonic_clock.hpp"
+#include "nldo_hal/can/socketcan_transport.hpp"
+
+namespace {
+
+using namespace nldo::hal;
+using namespace nldo::hal::can;
+
+int g_failures = 0;
+void check(bool ok, const char* what) {
+  std::printf("%s: %s\n", ok ? "PASS" : "FAIL", what);
+  if (!ok) ++g_failures;
+}
+
+bool open_or_report(SocketCanTransport& t, const char* name, bool fd, int rcvbuf = 0) {
+  SocketCanOptions o;
+  o.fd = fd;
+  o.receive_buffer_bytes = rcvbuf;
+  const SocketCanOpenResult r = t.open(name, o);
+  if (!r.ok()) std::printf("open %s: %s (errno %d)\n", name, to_string(r.error), r.os_errno);
+  return r.ok();
+}
+
+// Receives `want` frames (or gives up after ~1 s of silence).
+int receive_n(SocketCanTransport& t, CanFrame* out, int want) {
+  int got = 0, idle = 0;
+  while (got < want && idle < 10) {
+    const CanIoResult r = t.receive(out + got, want - got);
+    got += r.frames;
+    if (r.frames == 0 && !t.wait_readable(100000)) ++idle;
+  }
+  return got;
+}
+
+void transport_checks(const char* if0, const char* if2_limited) {
+  SocketCanTransport a, b, classic;
+  if (!open_or_report(a, if0, true) || !open_or_report(b, if0, true) || !open_or_report(classic, if0, false)) {
+    check(false, "open three sockets on the FD-capable vcan");
+    return;
+  }
+  // 100 frames, mixed classic / FD with BRS / extended, in one send() (two sendmmsg batches).
+  static CanFrame tx[100], rx[100];
+  for (int i = 0; i < 100; ++i) {
+    CanFrame& f = tx[i];
+    f = CanFrame{};
+    f.id = static_cast<std::uint32_t>(0x100 + i);
+    if (i % 3 == 1) {
+      f.flags = kFrameFd | kFrameBrs;
+      f.len = 12;
+    } else if (i % 3 == 2) {
+      f.flags = kFrameExtended;
+      f.id = 0x1ABC0000u + static_cast<std::uint32_t>(i);
+      f.len = 8;
+    } else {
+      f.len = static_cast<std::uint8_t>(i % 9);
+    }
+    for (int k = 0; k < f.len; ++k) f.data[k] = static_cast<std::uint8_t>(i + k);
+  }
+  const CanIoResult s = a.send(tx, 100);
+  check(s.frames == 100 && s.status == CanIoStatus::kOk, "send: 100 mixed frames in one call (sendmmsg batches)");
+  const int got = receive_n(b, rx, 100);
+  bool same = got == 100;
+  for (int i = 0; i < got && same; ++i)
+    same = rx[i].id == tx[i].id && rx[i].len == tx[i].len && rx[i].flags == tx[i].flags && std::memcmp(rx[i].data, tx[i].data, tx[i].len) == 0;
+  check(same, "receive: the 100 frames in order, ids, lengths, FD/BRS/extended flags and data intact");
+  const int got_classic = receive_n(classic, rx, 100);
+  check(got_classic == 67, "a classic socket sees only the 67 classic frames");
+  const CanIoResult bad = classic.send(&tx[1], 1);
+  check(bad.frames == 0 && bad.status == CanIoStatus::kError, "an FD frame on a classic socket is refused (EINVAL)");
+  // Kernel receive drops: a tiny receive buffer, 2000 frames unread, then SO_RXQ_OVFL.
+  SocketCanTransport small;
+  if (open_or_report(small, if0, false, 1)) {
+    int sent = 0;
+    for (int k = 0; k < 40; ++k) sent += a.send(tx, 50).frames;  // classic + FD mix
+    CanFrame buf[64];
+    while (small.receive(buf, 64).frames > 0) {
+    }
+    // The drop count rides on the next frame queued after the drops (the frames that were
+    // already queued carry the count of their own arrival: 0).
+    a.send(tx, 1);
+    receive_n(small, buf, 1);
+    check(small.rx_dropped() > 0, "SO_RXQ_OVFL counts frames the kernel dropped for a full socket");
+    std::printf("  sent %d, dropped for the small socket: %u\n", sent, small.rx_dropped());
+  }
+  // ENOBUFS on a rate-limited bus holding 10 frames.
+  SocketCanTransport limited;
+  if (open_or_report(limited, if2_limited, false)) {
+    CanIoStatus why = CanIoStatus::kOk;
+    int sent = 0;
+    CanFrame eight;
+    eight.id = 0x123;
+    eight.len = 8;
+    CanFrame burst[64];
+    for (auto& f : burst) f = eight;
+    for (int k = 0; k < 20 && why == CanIoStatus::kOk; ++k) {
+      const CanIoResult r = limited.send(burst, 64);
+      sent += r.frames;
+      why = r.status;
+    }
+    std::printf("  rate-limited bus: %d frames queued before %s\n", sent, to_string(why));
+    check(why == CanIoStatus::kNoBuffers || why == CanIoStatus::kWouldBlock, "a full TX queue is reported as kNoBuffers / kWouldBlock, not an error");
+  }
+  SocketCanTransport none;
+  check(none.open("vcan9").error == SocketCanOpenError::kNoSuchInterface, "a missing interface is kNoSuchInterface");
+}
+
+// ---- backend over real sockets -------------------------------------------------------------------
+using Drive = test::FakeDriveT<SocketCanTransport>;
+
+struct DriveThread {
+  Drive drive[4];
+  std::atomic<bool> stop{false};
+  std::thread th;
+  MonotonicClock clock;
+  void run() {
+    th = std::thread([this] {
+      while (!stop.load()) {
+        drive[0].ep.wait_readable(300);
+        const std::uint64_t now = clock.now_us();
+        for (Drive& d : drive) d.process(now);
+      }
+    });
+  }
+  void join() {
+    stop = true;
+    th.join();
+  }
+};
+
+using Backend = CanBackend<4, double, SocketCanTransport, MonotonicClock>;
+
+void sleep_until(std::uint64_t t_us) {
+  timespec ts{};
+  ts.tv_sec = static_cast<time_t>(t_us / 1000000u);
+  ts.tv_nsec = static_cast<long>(t_us % 1000000u) * 1000L;
+  clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
+}
+
+void backend_run(const char* title, CanMasterConfig c, const char* if0, const char* if1, int cycles, const char* summary_path = nullptr) {
+  std::printf("--- %s, %d cycles\n", title, cycles);
+  std::snprintf(c.interfaces[0].name, sizeof c.interfaces[0].name, "%s", if0);
+  if (c.interface_count > 1) std::snprintf(c.interfaces[1].name, sizeof c.interfaces[1].name, "%s", if1);
+  // Emulation stalls of 3-20 ms: the limits here tolerate them; the unit tests check the
+  // tight limits with a manual clock.
+  c.timing.max_missed_cycles = 100;
+  c.timing.heartbeat_timeout_us = 2000000;
+  c.timing.sdo_timeout_us = 1000000;
+  c.timing.enable_timeout_us = 2000000;
+  auto dt = std::make_unique<DriveThread>();
+  SocketCanTransport master[2];
+  SocketCanTransport* tp[2] = {&master[0], &master[1]};
+  bool opened = true;
+  for (int i = 0; i < c.interface_count; ++i) opened = opened && open_or_report(master[i], c.interfaces[i].name, c.interfaces[i].fd);
+  for (int d = 0; d < 4; ++d) {
+    Drive& v = dt->drive[d];
+    v.node = c.drives[d].node_id;
+    v.rated_torque_mnm = c.drives[d].rated_torque_mnm;
+    v.fd = c.interfaces[c.drives[d].interface].fd;
+    opened = opened && open_or_report(v.ep, c.interfaces[c.drives[d].interface].name, v.fd);
+  }
+  if (!opened) {
+    check(false, "open the master and drive sockets");
+    return;
+  }
+  dt->run();
+  auto b = std::make_unique<Backend>(c, tp, c.interface_count);
+  const HalStatus cs = b->configure();
+  check(cs == HalStatus::kOk, "configure over SocketCAN (NMT, SDO mapping, NMT start)");
+  if (cs != HalStatus::kOk) std::printf("  %s\n", b->error_text());
+  const HalStatus es = cs == HalStatus::kOk ? b->enable() : cs;
+  check(es == HalStatus::kOk, "enable: shutdown -> switch on -> operation enabled");
+  if (es != HalStatus::kOk) {
+    std::printf("  %s\n", b->error_text());
+    dt->join();
+    return;
+  }
+  Backend::State s;
+  Backend::Command cmd;
+  cmd.enable_mask = 0xF;
+  int ok = 0, stale = 0, timeouts = 0, other = 0;
+  const std::uint64_t t0 = b->now_us();
+  for (int k = 0; k < cycles; ++k) {
+    sleep_until(t0 + 1000u * static_cast<std::uint64_t>(k + 1));
+    const HalStatus r = b->read(s);
+    if (r == HalStatus::kOk) {
+      ++ok;
+      for (int j = 0; j < 4; ++j) stale += (s.status[j] & kJointStale) ? 1 : 0;
+    } else if (r == HalStatus::kTimeout) {
+      ++timeouts;
+    } else {
+      ++other;
+    }
+    for (int j = 0; j < 4; ++j) cmd.torque(j) = 0.5 * (j + 1) * ((k / 100) % 2 ? 1.0 : -1.0);
+    b->write(cmd);
+  }
+  const double seconds = static_cast<double>(b->now_us() - t0) * 1e-6;
+  sleep_until(b->now_us() + 50000);  // let the last answers arrive
+  b->read(s);
+  dt->join();
+  const CanCounters& cc = b->can_counters();
+  std::uint32_t tpdos_sent = 0;
+  for (const Drive& d : dt->drive) tpdos_sent += d.tpdos_sent;
+  std::printf("  %.3f s for %d cycles (%.1f us average period); reads ok %d, all-stale timeouts %d, other %d, stale joint-samples %d\n",
+              seconds, cycles, 1e6 * seconds / cycles, ok, timeouts, other, stale);
+  std::printf("  master: tx %u, rx %u frames (%.0f frames/s); TPDOs sent by the drives %u, decoded %u; unknown %u, wrong length %u, "
+              "kernel rx drops %u, fault %s\n",
+              cc.tx_frames, cc.rx_frames, (cc.tx_frames + cc.rx_frames) / seconds, tpdos_sent, cc.tpdos, cc.unknown_ids, cc.wrong_length,
+              cc.kernel_rx_dropped, to_string(b->fault()));
+  check(other == 0 && b->fault() == CanFault::kNone, "no fault over the run");
+  check(cc.tpdos == tpdos_sent, "no TPDO lost: every TPDO the drives sent was decoded");
+  if (summary_path != nullptr) {
+    // What the drives saw, for the host-side decoder of the candump log.
+    if (std::FILE* out = std::fopen(summary_path, "w")) {
+      std::fprintf(out, "syncs %u\ntpdos %u\nrpdos %u\ncycles %d\n", dt->drive[0].syncs, tpdos_sent, dt->drive[0].rpdos, cycles);
+      std::fclose(out);
+    } else {
+      check(false, "write the summary file");
+    }
+  }
+  check(cc.unknown_ids == 0 && cc.wrong_length == 0, "no unknown or malformed frame");
+  check(dt->drive[0].torque_permille != 0 && dt->drive[3].syncs >= static_cast<std::uint32_t>(cycles), "drives applied torque on every SYNC");
+  // No assertion on the period: one emulated CPU runs the master, the drives and ASan.
+  check(cc.tx_frames >= static_cast<std::uint32_t>(cycles) * (c.pdos.shared_rpdo ? 2u : 3u), "every cycle's RPDOs and SYNC went out");
+}
+
+void fault_run(CanMasterConfig c, const char* if0) {
+  std::printf("--- fault: drive 2 goes silent\n");
+  std::snprintf(c.interfaces[0].name, sizeof c.interfaces[0].name, "%s", if0);
+  c.timing.sdo_timeout_us = 1000000;
+  c.timing.enable_timeout_us = 2000000;
+  c.timing.heartbeat_timeout_us = 2000000;
+  c.timing.max_missed_cycles = 20;
+  auto dt = std::make_unique<DriveThread>();
+  SocketCanTransport master;
+  SocketCanTransport* tp[1] = {&master};
+  bool opened = open_or_report(master, if0, true);
+  for (int d = 0; d < 4; ++d) {
+    dt->drive[d].node = c.drives[d].node_id;
+    dt->drive[d].rated_torque_mnm = c.drives[d].rated_torque_mnm;
+    dt->drive[d].fd = true;
+    opened = opened && open_or_report(dt->drive[d].ep, if0, true);
+  }
+  if (!opened) {
+    check(false, "open sockets");
+    return;
+  }
+  dt->run();
+  auto b = std::make_unique<Backend>(c, tp, 1);
+  if (b->configure() != HalStatus::kOk || b->enable() != HalStatus::kOk) {
+    check(false, b->error_text());
+    dt->join();
+    return;
+  }
+  Backend::State s;
+  Backend::Command cmd;
+  cmd.enable_mask = 0xF;
+  const std::uint64_t t0 = b->now_us();
+  int fault_cycle = -1;
+  for (int k = 0; k < 1000 && fault_cycle < 0; ++k) {
+    sleep_until(t0 + 1000u * static_cast<std::uint64_t>(k + 1));
+    if (k == 100) dt->drive[2].silent = true;
+    if (b->read(s) == HalStatus::kDeviceFault) fault_cycle = k;
+    b->write(cmd);
+  }
+  for (int k = 0; k < 5; ++k) {  // the reaction goes out with these writes
+    sleep_until(b->now_us() + 1000);
+    b->read(s);
+    b->write(cmd);
+  }
+  sleep_until(b->now_us() + 50000);
+  dt->join();
+  std::printf("  fault %s on drives[%d] at cycle %d (silence from cycle 100, limit 20 missed cycles)\n", to_string(b->fault()),
+              b->fault_drive(), fault_cycle);
+  check(b->fault() == CanFault::kTpdoTimeout && b->fault_drive() == 2, "a silent drive is detected as kTpdoTimeout on that drive");
+  check(fault_cycle >= 115 && fault_cycle <= 130, "detected after about max_missed_cycles (+ the SYNCs in flight)");
+  check(dt->drive[0].quick_stops_seen > 0 && dt->drive[0].torque_permille == 0, "the other drives got quick stop and zero torque");
+}
+
+}  // namespace
+
+// Host side: decodes `candump -L` lines "(t) vcan0 080#" / "(t) vcan0 200##1<hex>" on its own
+// (no project code) and compares them with what the drives counted.
+int decode(const char* log_path, const char* summary_path) {
+  unsigned syncs = 0, tpdos = 0, rpdos = 0;
+  int cycles = 0;
+  std::FILE* sf = std::fopen(summary_path, "r");
+  if (sf == nullptr || std::fscanf(sf, "syncs %u tpdos %u rpdos %u cycles %d", &syncs, &tpdos, &rpdos, &cycles) != 4) {
+    std::printf("FAIL: cannot read %s\n", summary_path);
+    return 1;
+  }
+  std::fclose(sf);
+  std::FILE* lf = std::fopen(log_path, "r");
+  if (lf == nullptr) {
+    std::printf("FAIL: cannot open %s\n", log_path);
+    return 1;
+  }
+  unsigned n_sync = 0, n_tpdo = 0, n_rpdo = 0, n_nmt = 0, n_sdo_req = 0, n_sdo_resp = 0, n_hb = 0, bad_tpdo = 0, bad_rpdo = 0, other = 0;
+  unsigned torque_changes = 0;
+  int last_torque0 = 0;
+  char line[512];
+  while (std::fgets(line, sizeof line, lf)) {
+    char iface[32], frame[300];
+    double t = 0;
+    if (std::sscanf(line, "(%lf) %31s %299s", &t, iface, frame) != 3) continue;
+    char* hash = std::strchr(frame, '#');
+    if (hash == nullptr) continue;
+    *hash = '\0';
+    const unsigned id = static_cast<unsigned>(std::strtoul(frame, nullptr, 16));
+    const bool fd = hash[1] == '#';
+    const char* hex = fd ? hash + 3 : hash + 1;  // FD: "##<flags nibble><data>"
+    const int fd_flags = fd ? static_cast<int>(std::strtol(std::string(1, hash[2]).c_str(), nullptr, 16)) : 0;
+    const bool brs = (fd_flags & 0x1) != 0;  // CANFD_BRS (0x4 = CANFD_FDF on newer kernels)
+    const int len = static_cast<int>(std::strlen(hex)) / 2;
+    auto byte = [&](int i) { return static_cast<int>(std::strtoul(std::string(hex + 2 * i, 2).c_str(), nullptr, 16)); };
+    if (id == 0x080 && len == 0 && !fd) {
+      ++n_sync;
+    } else if (id >= 0x181 && id <= 0x184) {
+      ++n_tpdo;
+      if (!fd || !brs || len != 12) ++bad_tpdo;
+    } else if (id == 0x200) {
+      ++n_rpdo;
+      if (!fd || !brs || len != 16) {
+        ++bad_rpdo;
+      } else {
+        const int torque0 = static_cast<std::int16_t>(byte(2) | (byte(3) << 8));  // slot 0: controlword, torque
+        if (torque0 != last_torque0) ++torque_changes;
+        last_torque0 = torque0;
+      }
+    } else if (id == 0x000) {
+      ++n_nmt;
+    } else if (id >= 0x601 && id <= 0x604) {
+      ++n_sdo_req;
+    } else if (id >= 0x581 && id <= 0x584) {
+      ++n_sdo_resp;
+    } else if (id >= 0x701 && id <= 0x704) {
+      ++n_hb;
+    } else {
+      ++other;
+    }
+  }
+  std::fclose(lf);
+  std::printf("candump: %u SYNC, %u shared RPDO, %u TPDO, %u NMT, %u/%u SDO request/response, %u heartbeats, %u other\n", n_sync, n_rpdo,
+              n_tpdo, n_nmt, n_sdo_req, n_sdo_resp, n_hb, other);
+  std::printf("drives:  %u SYNC, %u RPDO, %u TPDO over %d cycles; torque of joint 0 changed %u times\n", syncs, rpdos, tpdos, cycles, torque_changes);
+  // candump itself drops frames on the single emulated CPU (seen: 30-100 % of the cycle frames
+  // logged, run to run), so the log is checked for what it holds, not for completeness; the
+  // master's own counts (every TPDO the drives sent decoded) are the loss check.
+  std::printf("captured by candump: %.0f %% of the SYNCs\n", syncs ? 100.0 * n_sync / syncs : 0.0);
+  check(n_sync > 0 && n_sync <= syncs && n_tpdo <= tpdos && n_rpdo <= rpdos, "the log holds SYNC, RPDO and TPDO frames, never more than were sent");
+  check(bad_tpdo == 0, "every logged TPDO is a 12-byte FD frame with BRS");
+  check(bad_rpdo == 0, "every logged shared RPDO is a 16-byte FD frame with BRS");
+  check(n_nmt == 8, "NMT: reset communication + start for each of the 4 drives");
+  check(n_sdo_req == n_sdo_resp && n_sdo_req > 4 * 20, "every SDO request answered");
+  check(other == 0, "no unexpected identifiers");
+  check(torque_changes >= 1, "the commanded torque (sign flips every 100 cycles) is seen changing on the wire");
+  return g_failures == 0 ? 0 : 1;
+}
+
+int main(int argc, char** argv) {
+  if (argc == 4 && std::strcmp(argv[1], "decode") == 0) return decode(argv[2], argv[3]);
+  if (argc == 4 && std::strcmp(argv[1], "loop") == 0) {
+    CanMasterConfig fd;
+    if (!load_can_config(NLDO_CAN_CONFIG_DIR "/scara_fd_shared_rpdo.json", fd).ok) return 1;
+    backend_run("CAN FD, one bus, shared RPDO (recorded)", fd, argv[2], argv[2], 1000, argv[3]);
+    return g_failures == 0 ? 0 : 1;
+  }
+  if (argc != 4) {
+    std::fprintf(stderr, "usage: nldo_can_vcan_check <vcan0> <vcan1> <vcan2-rate-limited>\n");
+    return 2;
+  }
+  transport_checks(argv[1], argv[3]);
+  CanMasterConfig fd, classic;
+  const ConfigError e1 = load_can_config(NLDO_CAN_CONFIG_DIR "/scara_fd_shared_rpdo.json", fd);
+  const ConfigError e2 = load_can_config(NLDO_CAN_CONFIG_DIR "/scara_classic_two_buses.json", classic);
+  check(e1.ok && e2.ok, "example configurations load");
+  if (e1.ok && e2.ok) {
+    backend_run("CAN FD, one bus, shared RPDO", fd, argv[1], argv[2], 2000);
+    backend_run("classic CAN, two buses", classic, argv[1], argv[2], 2000);
+    fault_run(fd, argv[1]);
+  }
+  std::printf("%s: %d failure(s)\n", g_failures == 0 ? "ALL PASSED" : "FAILED", g_failures);
+  return g_failures == 0 ? 0 : 1;
+}
