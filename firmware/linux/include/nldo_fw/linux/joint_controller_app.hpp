@@ -1,0 +1,199 @@
+// The Linux joint-controller application, for any backend chosen at BUILD time:
+//   run_joint_controller<Model>(config, cli, backend, model, reference, name)
+// is the whole program after the backend-specific main has built its backend (and, for the
+// simulation, the plant). Order, all before the first cycle:
+//   1. the joint count of every per-joint array; the controller configuration from the file
+//      (gains, observer Y, limits, bounds); ControlLoop::configure (controller, then backend);
+//   2. the telemetry file opened and its writer thread started (SCHED_OTHER, see
+//      telemetry_writer.hpp); SIGINT/SIGTERM handlers installed;
+//   3. mlockall + SCHED_FIFO (realtime.hpp): refused -> exit 3 unless --allow-non-rt;
+//   4. run_cycles (cycle_runner.hpp) on CLOCK_MONOTONIC: it ends with zero torque + disable;
+//   5. the telemetry drained and closed; the summary on stdout, faults on stderr.
+// A can or omni main is the same call with its backend and model: see firmware/linux/main_sim.cpp.
+#pragma once
+
+#include <cinttypes>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "nldo/nldo.hpp"
+#include "nldo_fw/control_loop.hpp"
+#include "nldo_fw/linux/app_config.hpp"
+#include "nldo_fw/linux/cli_options.hpp"
+#include "nldo_fw/linux/cycle_runner.hpp"
+#include "nldo_fw/linux/monotonic_clock.hpp"
+#include "nldo_fw/linux/realtime.hpp"
+#include "nldo_fw/linux/stop_signal.hpp"
+#include "nldo_fw/linux/telemetry_writer.hpp"
+
+namespace nldo::fw::linux_app {
+
+// 4096 records = 4 s at 1 kHz of slack for the writer thread (a few hundred KiB, locked).
+inline constexpr std::size_t kTelemetryCapacity = 4096;
+
+template <class Scalar, int N>
+Vec<Scalar, N> to_vec(const std::vector<double>& v, double fallback) {
+  Vec<Scalar, N> r;
+  for (int i = 0; i < N; ++i) {
+    const double x = v.empty() ? fallback : v[static_cast<std::size_t>(i)];
+    r(i) = std::isfinite(x) ? from_double<Scalar>(x) : (x > 0 ? std::numeric_limits<Scalar>::max() : std::numeric_limits<Scalar>::lowest());
+  }
+  return r;
+}
+
+// The controller's Config from the file (check_joint_count() first).
+template <class Controller>
+typename Controller::Config controller_config(const AppConfig& c) {
+  using S = typename Controller::Scalar;
+  constexpr int N = Controller::kDof;
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  typename Controller::Config cfg;
+  cfg.gains.kp = to_vec<S, N>(c.kp, 0.0);
+  cfg.gains.kv = to_vec<S, N>(c.kv, 0.0);
+  cfg.torque_limit = to_vec<S, N>(c.torque_limit_nm, kInf);
+  cfg.bounds.q_min = to_vec<S, N>(c.q_min, -kInf);
+  cfg.bounds.q_max = to_vec<S, N>(c.q_max, kInf);
+  cfg.bounds.qd_abs_max = to_vec<S, N>(c.qd_abs_max, kInf);
+  cfg.compensation = c.compensation ? control::Compensation::kSharedModel : control::Compensation::kNone;
+  SquareMat<double, N> y = SquareMat<double, N>::Zero();
+  const std::size_t ny = c.observer_y.size();
+  for (int i = 0; i < N; ++i)
+    for (int j = 0; j < N; ++j) {
+      const std::size_t ui = static_cast<std::size_t>(i), uj = static_cast<std::size_t>(j);
+      if (ny == 1) y(i, j) = i == j ? c.observer_y[0] : 0.0;
+      else if (ny == static_cast<std::size_t>(N)) y(i, j) = i == j ? c.observer_y[ui] : 0.0;
+      else y(i, j) = c.observer_y[ui * static_cast<std::size_t>(N) + uj];
+    }
+  cfg.observer.y = y;
+  cfg.observer.period_s = static_cast<double>(c.period_us) * 1e-6;
+  return cfg;
+}
+
+// Cycle budget: the command line wins over the file; a duration becomes whole cycles.
+inline std::uint64_t cycle_budget(const AppConfig& c, const CliOptions& cli) {
+  const auto from_duration = [&](double s) {
+    return static_cast<std::uint64_t>(std::llround(s * 1e6 / static_cast<double>(c.period_us)));
+  };
+  if (cli.has_cycles) return cli.cycles;
+  if (cli.has_duration) return from_duration(cli.duration_s);
+  if (c.cycles != 0) return c.cycles;
+  return from_duration(c.duration_s);
+}
+
+inline void print_summary(std::FILE* out, const char* backend_name, const RealtimeRequest& rq, const RealtimeStatus& rt,
+                          const RunStats& s, const LoopCounters& lc, std::uint64_t rows, std::uint32_t dropped,
+                          std::uint64_t write_errors) {
+  const auto us = [](std::int64_t ns) { return static_cast<double>(ns) * 1e-3; };
+  std::fprintf(out, "nldo_joint_controller summary\n");
+  std::fprintf(out, "backend %s\n", backend_name);
+#if defined(__SANITIZE_ADDRESS__)
+  const char* lock_note = " (ignored by AddressSanitizer)";
+#else
+  const char* lock_note = "";
+#endif
+  std::fprintf(out, "realtime sched_fifo=%d priority=%d memory_locked=%d%s\n", rt.fifo ? 1 : 0, rq.priority,
+               rt.memory_locked ? 1 : 0, lock_note);
+  std::fprintf(out, "stop_reason %s\n", to_string(s.reason));
+  std::fprintf(out, "cycles %" PRIu64 "\n", s.cycles);
+  std::fprintf(out, "running_cycles %u\n", static_cast<unsigned>(lc.running_cycles));
+  std::fprintf(out, "held_cycles %u\n", static_cast<unsigned>(lc.held_cycles));
+  std::fprintf(out, "overruns %" PRIu64 "\n", s.overruns);
+  std::fprintf(out, "skipped_periods %" PRIu64 "\n", s.skipped_periods);
+  const auto& h = s.wake_latency;
+  std::fprintf(out, "wake_latency_us min=%.1f median<=%.0f p99<=%.0f max=%.1f samples=%" PRIu64 " over_1ms=%" PRIu64 "\n",
+               us(h.min_ns()), us(h.percentile_ns(0.5)), us(h.percentile_ns(0.99)), us(h.max_ns()), h.count(),
+               h.overflow());
+  std::fprintf(out, "cycle_time_us mean=%.1f max=%.1f\n",
+               s.cycles ? us(s.total_cycle_ns) / static_cast<double>(s.cycles) : 0.0, us(s.max_cycle_ns));
+  std::fprintf(out, "telemetry_rows %" PRIu64 "\n", rows);
+  std::fprintf(out, "telemetry_dropped %u\n", static_cast<unsigned>(dropped));
+  std::fprintf(out, "telemetry_write_errors %" PRIu64 "\n", write_errors);
+  std::fprintf(out, "faults %u\n", static_cast<unsigned>(lc.faults));
+  std::fprintf(out, "final_state %s\n", to_string(s.final_state));
+  std::fprintf(out, "shutdown zero_torque_write=%s disable=%s\n", hal::to_string(s.shutdown_write),
+               hal::to_string(s.shutdown_disable));
+}
+
+// reference(k) -> control::Reference<Scalar, N> of cycle k. Returns the process exit status.
+template <class Model, class Backend, class ReferenceFn>
+int run_joint_controller(const AppConfig& config, const CliOptions& cli, Backend& backend, const Model& model,
+                         ReferenceFn&& reference, const char* backend_name) {
+  using Controller = control::JointController<Model>;
+  using Loop = ControlLoop<Backend, Controller, kTelemetryCapacity>;
+  constexpr int N = Controller::kDof;
+
+  if (const ConfigStatus s = check_joint_count(config, N); !s.ok) {
+    std::fprintf(stderr, "%s: %s\n", cli.config_path.c_str(), s.error.c_str());
+    return kExitConfig;
+  }
+  Controller controller(model);
+  auto loop = std::make_unique<Loop>(backend, controller);  // large (the ring): on the heap, before the loop
+  typename Loop::Config loop_config;
+  loop_config.timeout_us = config.timeout_us;
+  loop_config.max_stale_cycles = config.max_stale_cycles;
+  if (config.enable_mask != 0) loop_config.enable_mask = config.enable_mask;
+  loop_config.require_homed = config.require_homed;
+  if (const LoopError e = loop->configure(loop_config, controller_config<Controller>(config)); e != LoopError::kNone) {
+    std::fprintf(stderr, "%s: %s", cli.config_path.c_str(), to_string(e));
+    if (loop->controller_config_error() != observer::ConfigError::kNone)
+      std::fprintf(stderr, " (controller: %s)", observer::to_string(loop->controller_config_error()));
+    if (e == LoopError::kBackendConfigFailed)
+      std::fprintf(stderr, " (backend.%s: %s)", backend_name, hal::to_string(loop->backend_config_status()));
+    std::fputc('\n', stderr);
+    return kExitConfig;
+  }
+
+  TelemetryWriter<typename Loop::Ring, typename Loop::Record, N> writer(loop->telemetry());
+  const std::string path = cli.telemetry_path.empty() ? config.telemetry_path : cli.telemetry_path;
+  if (!writer.open(path)) {
+    std::fprintf(stderr, "telemetry: %s\n", writer.error().c_str());
+    return kExitIo;
+  }
+  writer.start();  // before SCHED_FIFO: it keeps SCHED_OTHER
+  if (!install_stop_handlers()) {
+    std::fprintf(stderr, "cannot install the SIGINT/SIGTERM handlers\n");
+    writer.stop();
+    return kExitIo;
+  }
+
+  RealtimeRequest rq;
+  rq.priority = config.rt_priority;
+  rq.lock_memory = config.lock_memory;
+  rq.cpu = config.cpu;
+  const RealtimeStatus rt = apply_realtime(rq);
+  const RealtimeVerdict verdict = realtime_verdict(rq, rt, cli.allow_non_rt);
+  if (!verdict.message.empty()) std::fputs(verdict.message.c_str(), stderr);
+  if (!verdict.proceed) {
+    writer.stop();
+    std::remove(path.c_str());  // nothing ran: leave no header-only telemetry file behind
+    return kExitRealtime;
+  }
+
+  RunOptions ro;
+  ro.period_ns = static_cast<std::int64_t>(config.period_us) * 1000;
+  ro.max_cycles = cycle_budget(config, cli);
+  ro.auto_enable = config.auto_enable;
+  ro.exit_on_fault = config.exit_on_fault;
+  RunStats stats;
+  MonotonicClock clock;
+  run_cycles(*loop, backend, reference, clock, ro, stop_flag(), stats);
+
+  writer.stop();
+  print_summary(stdout, backend_name, rq, rt, stats, loop->counters(), writer.rows(), loop->telemetry().dropped(),
+                writer.write_errors());
+  std::fflush(stdout);
+  if (stats.faulted) {
+    std::fprintf(stderr, "fault at cycle %" PRIu64 ": %s", stats.fault_cycle, to_string(stats.fault));
+    if (stats.fault_step_error != StepError::kNone) std::fprintf(stderr, " (step: %s)", nldo::to_string(stats.fault_step_error));
+    std::fprintf(stderr, "; torque zeroed and backend disabled\n");
+    return kExitFault;
+  }
+  if (writer.write_errors() != 0) return kExitIo;
+  return kExitOk;
+}
+
+}  // namespace nldo::fw::linux_app

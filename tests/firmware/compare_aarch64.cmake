@@ -1,0 +1,22 @@
+# Runs the x86-64 build of core_link_check and the aarch64 build under qemu-user, and fails
+# unless every "digest 0x..." line (float, double, Q16.16) is identical.
+#   -DHOST=<x86-64 exe> -DTARGET=<aarch64 exe> -DQEMU=<qemu-aarch64> -DSYSROOT=</usr/aarch64-linux-gnu>
+execute_process(COMMAND ${HOST} OUTPUT_VARIABLE host_out ERROR_VARIABLE host_err RESULT_VARIABLE host_rc TIMEOUT 60)
+if(NOT host_rc EQUAL 0)
+  message(FATAL_ERROR "host run failed (${host_rc}):\n${host_out}${host_err}")
+endif()
+execute_process(COMMAND ${QEMU} -L ${SYSROOT} ${TARGET} OUTPUT_VARIABLE out ERROR_VARIABLE err RESULT_VARIABLE rc TIMEOUT 60)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "aarch64 run under qemu-user failed (${rc}):\n${out}${err}")
+endif()
+string(REGEX MATCHALL "[^\n]*digest 0x[0-9a-f]+" host_lines "${host_out}")
+string(REGEX MATCHALL "[^\n]*digest 0x[0-9a-f]+" lines "${out}")
+list(LENGTH host_lines n)
+if(n LESS 3)
+  message(FATAL_ERROR "expected 3 digest lines from the host, got:\n${host_out}")
+endif()
+message(STATUS "x86-64:\n${host_out}\naarch64 (qemu-user):\n${out}")
+if(NOT lines STREQUAL host_lines)
+  message(FATAL_ERROR "digests differ between x86-64 and aarch64")
+endif()
+message(STATUS "aarch64: ${n} digests identical to x86-64")

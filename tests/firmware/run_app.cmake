@@ -1,0 +1,93 @@
+# Runs nldo_joint_controller once and checks its outcome.
+#   -DAPP=<exe> -DCONFIG=<json> -DWORK_DIR=<dir>
+#   normal run:   -DCYCLES=N  -> exit 0, "cycles N", running_cycles N-1 (enable after the first
+#                 valid sample), no fault, zero torque + disable at shutdown, overruns reported,
+#                 telemetry CSV rows == cycles - dropped.
+#   signal:       -DSIGINT_AFTER=<s> -DTIMEOUT_TOOL=<coreutils timeout>: runs with --cycles 0 (until a
+#                 signal) and sends SIGINT after <s> seconds -> exit 0, stop_reason "stop signal",
+#                 the same shutdown and telemetry checks, at least one cycle.
+#   refusal:      -DEXPECT_EXIT=<code> -DEXPECT_STDERR=<text>  -> that exit status and message.
+#   -DNO_ALLOW_NON_RT=ON drops --allow-non-rt; -DWRAPPER=<cmd;args> runs the controller under it
+#   (setpriv dropping CAP_SYS_NICE: the real-time refusal path).
+# No timing assertions: the measured jitter is printed for the log, not checked.
+file(REMOVE_RECURSE ${WORK_DIR})
+file(MAKE_DIRECTORY ${WORK_DIR})
+set(csv ${WORK_DIR}/telemetry.csv)
+set(args --config ${CONFIG} --telemetry ${csv})
+if(NOT NO_ALLOW_NON_RT)
+  list(APPEND args --allow-non-rt)
+endif()
+set(runner "")
+if(DEFINED CYCLES)
+  list(APPEND args --cycles ${CYCLES})
+elseif(DEFINED SIGINT_AFTER)
+  list(APPEND args --cycles 0)
+  # --preserve-status: the exit status is the controller's own, not timeout's 124.
+  set(runner ${TIMEOUT_TOOL} --preserve-status --signal=INT ${SIGINT_AFTER})
+endif()
+execute_process(COMMAND ${runner} ${WRAPPER} ${APP} ${args} WORKING_DIRECTORY ${WORK_DIR}
+                OUTPUT_VARIABLE out ERROR_VARIABLE err RESULT_VARIABLE rc TIMEOUT 40)
+message(STATUS "exit status ${rc}\nstdout:\n${out}\nstderr:\n${err}")
+
+if(DEFINED EXPECT_EXIT)
+  if(NOT rc EQUAL EXPECT_EXIT)
+    message(FATAL_ERROR "expected exit status ${EXPECT_EXIT}, got ${rc}")
+  endif()
+  string(FIND "${err}" "${EXPECT_STDERR}" at)
+  if(at EQUAL -1)
+    message(FATAL_ERROR "stderr does not say: ${EXPECT_STDERR}")
+  endif()
+  if(EXISTS ${csv})  # a refused start runs no cycle and leaves no telemetry file
+    message(FATAL_ERROR "a refused start left ${csv} behind")
+  endif()
+  return()
+endif()
+
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "expected exit status 0, got ${rc}")
+endif()
+function(summary_value key var)
+  string(REGEX MATCH "(^|\n)${key} ([^\n]*)" m "${out}")
+  if(NOT m)
+    message(FATAL_ERROR "summary line '${key}' missing")
+  endif()
+  set(${var} "${CMAKE_MATCH_2}" PARENT_SCOPE)
+endfunction()
+summary_value(cycles cycles)
+summary_value(running_cycles running)
+summary_value(overruns overruns)
+summary_value(telemetry_dropped dropped)
+summary_value(telemetry_rows rows)
+summary_value(faults faults)
+summary_value(shutdown shutdown)
+summary_value(wake_latency_us latency)
+summary_value(stop_reason stop_reason)
+if(DEFINED SIGINT_AFTER)
+  if(NOT stop_reason STREQUAL "stop signal" OR cycles LESS 1)
+    message(FATAL_ERROR "expected a run stopped by SIGINT after >= 1 cycle, got '${stop_reason}' after ${cycles}")
+  endif()
+  set(CYCLES ${cycles})
+elseif(NOT cycles EQUAL CYCLES OR NOT stop_reason STREQUAL "cycle budget reached")
+  message(FATAL_ERROR "ran ${cycles} cycles (${stop_reason}), expected ${CYCLES}")
+endif()
+math(EXPR expected_running "${CYCLES} - 1")
+if(NOT running EQUAL expected_running)
+  message(FATAL_ERROR "running_cycles ${running}, expected ${expected_running} (enable after the first sample)")
+endif()
+if(NOT overruns MATCHES "^[0-9]+$")
+  message(FATAL_ERROR "overruns not reported as a count: '${overruns}'")
+endif()
+if(NOT faults EQUAL 0)
+  message(FATAL_ERROR "${faults} faults")
+endif()
+if(NOT shutdown STREQUAL "zero_torque_write=ok disable=ok")
+  message(FATAL_ERROR "shutdown: ${shutdown}")
+endif()
+file(STRINGS ${csv} lines)
+list(LENGTH lines n_lines)
+math(EXPR n_rows "${n_lines} - 1")
+math(EXPR expected_rows "${cycles} - ${dropped}")
+if(NOT n_rows EQUAL expected_rows OR NOT rows EQUAL expected_rows)
+  message(FATAL_ERROR "telemetry: ${n_rows} CSV rows (summary ${rows}), expected cycles - dropped = ${expected_rows}")
+endif()
+message(STATUS "ok: ${cycles} cycles, ${overruns} overruns, ${dropped} telemetry records dropped, wake-up lateness ${latency}")
