@@ -11,8 +11,13 @@ target_link_libraries(nldo_scara_study PRIVATE nldo::sim nldo::nldo nldo_build_f
 target_include_directories(nldo_scara_study PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/plot)
 
 # Each further study or tool owns a small CMake fragment beside this file.
+# The design tool and the identification need host libraries (CSDP, LAPACK) that a cross
+# sysroot lacks: a cross build (e.g. the aarch64 board) skips them.
+set(nldo_host_only_fragments design_tool identification)
 foreach(fragment phantom_study design_tool can_emulator omni_device identification)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${fragment}.cmake)
+  if(CMAKE_CROSSCOMPILING AND fragment IN_LIST nldo_host_only_fragments)
+    message(STATUS "nldo: cross build, host_sim/${fragment} not built")
+  elseif(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${fragment}.cmake)
     include(${CMAKE_CURRENT_SOURCE_DIR}/${fragment}.cmake)
   endif()
 endforeach()

@@ -136,7 +136,8 @@ class DisturbanceObserver {
     }
     Vector w = terms.nonlinear - tau_applied - tau_hat;  // N^ - tau - tau_d^
     ldlt_.solve(w, w);                                   // M^-1 (N^ - tau - tau_d^)
-    if (kind_ == ObserverKind::kBasic) w += *qdd_measured;
+    // (qdd_measured was checked at the top for kBasic; repeated so GCC 12 -O3 sees it too.)
+    if (kind_ == ObserverKind::kBasic && qdd_measured != nullptr) w += *qdd_measured;
     z += dt_y_ * w;
 
     if (ArithmeticEvents<Scalar>::count() != events_before) {
