@@ -1,0 +1,207 @@
+// The whole closed loop over CAN, in one thread and in simulated time:
+//   ControlLoop + JointController (the SCARA study's NLDO case) -> CanBackend (the CiA 402
+//   master) -> LoopbackBus -> DriveEmulator (4 CST drives) -> the SCARA StickSlipPlant,
+// for the full pick-and-place (T = 10 s at 1 kHz), compared with the same controller over the
+// simulation backend (SimBackend) on the same plant.
+//
+// Timing: the master's write() sends RPDO(u_k) then SYNC; the drives apply u_k at that SYNC
+// and sample their TPDOs at it, and the next read() gets them. So the sample the controller
+// uses at cycle k+1 is the plant at the SYNC of cycle k, and u_k acts over the period after
+// it: x_{k+1} = Phi(x_k, u_{k-1}), one period more delay than SimBackend's x_{k+1} = Phi(x_k,
+// u_k). The reference that differs from the CAN loop ONLY by the CAN quantisation is therefore
+// SimBackend over a plant that applies each torque one period late (DelayedPlant below); the
+// plain SimBackend run is reported too (the delay's own effect).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+
+#include "nldo_fw/control_loop.hpp"
+#include "nldo_hal/can/can_backend.hpp"
+#include "nldo_hal/can/loopback_bus.hpp"
+#include "nldo_hal/sim_backend.hpp"
+#include "nldo_sim/can/drive_emulator.hpp"
+#include "nldo_sim/can/master_config_bridge.hpp"
+#include "nldo_sim/can/pumped_transport.hpp"
+#include "nldo_sim/can/scara_coupling.hpp"
+#include "nldo_sim/scara_study.hpp"
+#include "scara_can_rig.hpp"
+
+namespace nldo::test {
+namespace {
+
+using namespace can_rig;
+using Bus = hal::can::LoopbackBus<1024, 4>;
+using Endpoint = Bus::Endpoint;
+using Emu = sim::can::DriveEmulator<4, Endpoint>;
+
+struct Pump {
+  sim::can::SimTime* time;
+  Emu* emu;
+  Coupling* coupling;
+  void operator()(std::uint32_t elapsed_us) noexcept {
+    time->now_us += elapsed_us;
+    emu->poll(time->now_us, *coupling);
+  }
+};
+using Transport = sim::can::PumpedTransport<Endpoint, Pump>;
+using Backend = hal::can::CanBackend<4, double, Transport, sim::can::SimClock>;
+using CanLoop = fw::ControlLoop<Backend, Ctl, 16>;
+
+TEST(CanClosedLoop, ScaraPickAndPlaceOverCanFdMatchesTheInProcessSimulation) {
+  constexpr double kY = 40.0;
+  const model::Scara<double> plant_model;
+  const sim::FrictionModel<4> friction = sim::scara_friction_table2();
+
+  // --- the CAN run ---
+  Plant plant(plant_model, friction, 2.0, 10);
+  Coupling coupling(plant, kPeriodS, sim::can::PlantClock::kSync);
+  sim::can::SimTime time;
+  auto bus = std::make_unique<Bus>();
+  Endpoint master_ep, drive_ep;
+  ASSERT_TRUE(bus->attach(master_ep));
+  ASSERT_TRUE(bus->attach(drive_ep));
+  const hal::can::CanMasterConfig machine = scara_fd_machine();
+  auto emu = std::make_unique<Emu>();
+  Emu::Config ec;
+  ASSERT_TRUE(sim::can::emulator_config_from(machine, ec));
+  Endpoint* drive_buses[] = {&drive_ep};
+  ASSERT_EQ(emu->configure(ec, drive_buses, 1), sim::can::EmulatorError::kNone);
+  coupling.publish(*emu);
+  emu->power_on();
+  Transport transport(master_ep, Pump{&time, emu.get(), &coupling});
+  Transport* transports[] = {&transport};
+  auto backend = std::make_unique<Backend>(machine, transports, 1, sim::can::SimClock{&time});
+  const model::Scara<double> ctl_model;
+  Ctl ctl(ctl_model);
+  auto loop = std::make_unique<CanLoop>(*backend, ctl);
+  ASSERT_EQ(loop->configure({}, nldo_config(kY)), fw::LoopError::kNone) << backend->error_text();
+  const std::uint64_t configured_at_us = time.now_us;
+  emu->poll(time.now_us, coupling);  // the drives answer configure()'s first SYNC
+  ASSERT_EQ(loop->request_enable(), fw::LoopError::kNone);
+  const std::uint32_t frames_before = bus->frames_on_bus();
+  std::uint32_t beats_before = 0;
+  for (int i = 0; i < 4; ++i) beats_before += emu->counters(i).heartbeats_sent;
+  const std::uint64_t run_start_us = time.now_us;
+  const RunResult can = run_maneuver(*loop, [&] {
+    emu->poll(time.now_us, coupling);  // RPDOs + SYNC of this cycle's write()
+    time.now_us += 1000;
+  });
+  ASSERT_TRUE(can.ok) << can.message << " " << backend->error_text();
+  const double run_s = static_cast<double>(time.now_us - run_start_us) * 1e-6;
+  const std::uint32_t frames = bus->frames_on_bus() - frames_before;
+
+  const hal::can::CanCounters& cc = backend->can_counters();
+  // --- the in-process references on fresh plants ---
+  Plant ref_plant(plant_model, friction, 2.0, 10);
+  DelayedPlant delayed(ref_plant);
+  Plant plain_plant(plant_model, friction, 2.0, 10);
+  const RunResult plain = run_sim_backend(plain_plant, kY);
+  const RunResult ref = run_sim_backend(delayed, kY);
+  ASSERT_TRUE(ref.ok) << ref.message;
+  ASSERT_TRUE(plain.ok) << plain.message;
+
+  std::printf("CAN FD closed loop: %ld cycles in %.3f s simulated (configure %.1f ms, enable handshake included)\n", can.cycles,
+              run_s, static_cast<double>(configured_at_us) * 1e-3);
+  std::printf("  frames on the bus %u = %.0f frames/s; TPDOs %u, complete samples %u, missed %u, wrong length %u, unknown %u\n",
+              frames, frames / run_s, cc.tpdos, cc.complete_samples, cc.missed_tpdo_cycles, cc.wrong_length, cc.unknown_ids);
+  for (int i = 0; i < 4; ++i)
+    std::printf("  joint %d RMS: CAN %.6e  delayed SimBackend %.6e  SimBackend %.6e  (max |u| %.3g)\n", i + 1, can.rms(i),
+                ref.rms(i), plain.rms(i), can.max_abs_u(i));
+
+  // No lost or malformed frame, every cycle fresh.
+  EXPECT_EQ(can.cycles, 10001);
+  EXPECT_EQ(can.loop.held_cycles, 0u);
+  EXPECT_EQ(can.loop.stale_samples, 0u);
+  EXPECT_EQ(can.loop.missing_samples, 0u);
+  EXPECT_EQ(can.loop.faults, 0u);
+  EXPECT_EQ(cc.complete_samples, 4u * static_cast<std::uint32_t>(can.cycles));
+  EXPECT_EQ(cc.missed_tpdo_cycles, 0u);
+  EXPECT_EQ(cc.wrong_length, 0u);
+  EXPECT_EQ(cc.unknown_ids, 0u);
+  EXPECT_EQ(cc.tx_failures, 0u);
+  EXPECT_EQ(cc.torque_saturations, 0u);
+  EXPECT_EQ(cc.torque_limited, 0u);
+  EXPECT_EQ(master_ep.rx_overflows(), 0u);
+  EXPECT_EQ(drive_ep.rx_overflows(), 0u);
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_EQ(emu->counters(i).rpdos_malformed, 0u);
+    EXPECT_EQ(emu->counters(i).torque_limited_syncs, 0u);
+    EXPECT_EQ(emu->counters(i).position_overflows, 0u);
+  }
+  EXPECT_EQ(emu->bus_counters(0).rx_malformed, 0u);
+  EXPECT_EQ(emu->bus_counters(0).tx_dropped, 0u);
+  // Per period on one FD bus: 4 RPDOs + SYNC + 4 TPDOs = 9 frames, for every cycle and the 3
+  // handshake periods of enable() (shutdown, switch on, enable operation), plus the heartbeats
+  // (4 drives x 100 ms); nothing else, nothing lost.
+  std::uint32_t beats = 0;
+  for (int i = 0; i < 4; ++i) beats += emu->counters(i).heartbeats_sent;
+  beats -= beats_before;
+  EXPECT_EQ(frames, 9u * static_cast<std::uint32_t>(can.cycles + 3) + beats);
+  EXPECT_NEAR(static_cast<double>(beats), 4.0 * run_s / 0.1, 4.0);
+  EXPECT_EQ(cc.heartbeats, beats);
+  EXPECT_EQ(cc.emcy, 0u);
+
+  // Tracking: CAN against the delayed in-process run. The two loops differ only by the CAN
+  // quantisation: the torque rounded to 1 per mille of the rated torque (|w_i| <= LSB_i / 2,
+  // LSB_i = rated_torque_mnm * 1e-6 * 2 pi / joint_per_motor_rev: 0.127, 0.0512 N.m, 0.1005 N,
+  // 0.008 N.m) and the positions/velocities to one increment (<= 9.6e-7 rad or 1.5e-7 m).
+  // Torque error w -> tracking error, linearised with M frozen and M^ = M: the CTC gives
+  // e'' + Kv e' + Kp e = M^-1 (tau_d^ - tau_d - w), and the observer (L = Y M^-1, y I) sees w as
+  // part of the disturbance: tau_d^ - tau_d - w = -s (sI + Y M^-1)^-1 (tau_d + w). So
+  //   e = -(s^2 + Kv s + Kp)^-1 (sM + y I)^-1 s w,  ||(j w M + y I)^-1|| <= 1/y (M = M^T > 0),
+  // and |s / (s^2 + 1.5 s + 2)| <= 2/3 (its peak, at w = sqrt 2): ||e||_rms <= (2/3)/y ||w||_rms
+  // with ||w||_rms <= sqrt(sum_i (LSB_i/2)^2) = 0.0849. A position quantum enters at most
+  // directly (the measured q is what is averaged) plus through the complementary sensitivity
+  // (Kv s + Kp)/(s^2 + Kv s + Kp) (peak < 1.5): <= 2.5 LSB_q / 2. By the triangle inequality of
+  // the RMS, |RMS_can - RMS_ref| <= RMS(e_can - e_ref) <= the sum. (Sampling, the stick-slip
+  // friction and the varying M are outside the linear argument; the measured differences are
+  // well inside: see the report printed above.)
+  double w2 = 0.0;
+  for (int i = 0; i < 4; ++i) w2 += 0.25 * emu->scaling(i).torque_lsb() * emu->scaling(i).torque_lsb();
+  EXPECT_NEAR(std::sqrt(w2), 0.0849, 5e-4);  // the figure in the comment
+  const V4 tolerance = rms_tolerance(machine, kY);  // the sum above (scara_can_rig.hpp)
+  for (int i = 0; i < 4; ++i) {
+    const double tol = tolerance(i);
+    EXPECT_NEAR(can.rms(i), ref.rms(i), tol) << "joint " << i + 1;
+    std::printf("  joint %d |RMS_can - RMS_delayed| = %.3e (tolerance %.3e)\n", i + 1, std::fabs(can.rms(i) - ref.rms(i)), tol);
+  }
+}
+
+// The timing of CiA 402 CST (above) costs one period of delay. The study's Y = 95.8 I is
+// stable at 1 kHz without it (dt lambda_max(Y M^-1) = 1.67 < 2) but not with it: the simple
+// recursion of the observer error with one step of delay, x_{k+1} = x_k - a x_{k-1}, is stable
+// only for a = dt lambda_max(Y M^-1) < 1 (Y < 57.4 I here). The in-process loop with the
+// delayed plant diverges with Y = 95.8 and holds with the Y = 40 used over CAN.
+TEST(CanClosedLoop, TheCstDelayHalvesTheObserverGainLimit) {
+  const model::Scara<double> plant_model;
+  auto run = [&](double y, double duration_s) {
+    Plant plant(plant_model, sim::scara_friction_table2(), 2.0, 10);
+    DelayedPlant delayed(plant);
+    hal::SimBackendConfig bc;
+    bc.period_s = kPeriodS;
+    using B = hal::SimBackend<DelayedPlant>;
+    B backend(delayed, bc);
+    const model::Scara<double> ctl_model;
+    Ctl ctl(ctl_model);
+    auto loop = std::make_unique<fw::ControlLoop<B, Ctl, 16>>(backend, ctl);
+    EXPECT_EQ(loop->configure({}, nldo_config(y)), fw::LoopError::kNone);
+    loop->request_enable();
+    const long n = std::lround(duration_s / kPeriodS);
+    for (long k = 0; k < n; ++k) {
+      const auto c = loop->cycle(reference_at(static_cast<double>(k) * kPeriodS));
+      typename fw::ControlLoop<B, Ctl, 16>::Record rec;
+      while (loop->telemetry().pop(rec)) {
+      }
+      if (c.state != fw::LoopState::kRunning) return static_cast<double>(k) * kPeriodS;
+    }
+    return duration_s;  // survived
+  };
+  EXPECT_LT(run(95.8, 2.0), 2.0);  // faults (non-finite sample) at about 1.07 s
+  EXPECT_EQ(run(40.0, 2.0), 2.0);
+}
+
+}  // namespace
+}  // namespace nldo::test

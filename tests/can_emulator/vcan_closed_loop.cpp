@@ -1,0 +1,390 @@
+// The SCARA closed loop over a real SocketCAN interface (vcan0 inside the test VM,
+// toolchain/vcan-vm/run.sh): the controller (ControlLoop + CanBackend over SocketCanTransport,
+// host clock, 1 kHz on an absolute clock_nanosleep schedule) in the main thread and the drive
+// emulator (DriveEmulator over its own SocketCanTransport on the same vcan0, SCARA plant
+// stepped per SYNC) in a second thread, for the full pick-and-place (T = 10 s).
+//
+//   vcan_closed_loop vm <iface> <outdir> [period_us [until_s]]
+//                                          in the VM: runs it, writes <outdir>/result.txt
+//   vcan_closed_loop check <outdir>        on the host: decodes <outdir>/candump.log with its
+//                                          own parser, checks it against result.txt, runs the
+//                                          in-process reference and compares the RMS
+//
+// The plant is stepped by the SYNC (PlantClock::kSync), so a run in which every TPDO set
+// arrives before the next read() is, up to the CAN quantisation, the in-process run with the
+// CST delay (see test_can_closed_loop.cpp); emulation jitter then shows only as late cycles,
+// which the controller holds (counted) instead of stepping on an old sample.
+#include <pthread.h>
+#include <time.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include "nldo_hal/can/can_backend.hpp"
+#include "nldo_hal/can/monotonic_clock.hpp"
+#include "nldo_hal/can/socketcan_transport.hpp"
+#include "nldo_sim/can/drive_emulator.hpp"
+#include "scara_can_rig.hpp"
+
+namespace {
+
+using namespace nldo;
+using namespace nldo::test::can_rig;
+using hal::can::MonotonicClock;
+using hal::can::SocketCanTransport;
+using Emu = sim::can::DriveEmulator<4, SocketCanTransport>;
+using Backend = hal::can::CanBackend<4, double, SocketCanTransport, MonotonicClock>;
+using Loop = fw::ControlLoop<Backend, Ctl, 16>;
+
+constexpr double kY = 40.0;  // stable with the CST delay (test_can_closed_loop.cpp)
+
+int fail(const char* what) {
+  std::printf("FAIL: %s\n", what);
+  return 1;
+}
+
+// Emulation under TCG stalls for 3-20 ms at times (shared/notes/vcan-in-qemu.md): the master
+// tolerates that many missed cycles and the loop that much sample age before it faults.
+hal::can::CanMasterConfig vm_machine(const char* iface) {
+  hal::can::CanMasterConfig m = scara_fd_machine();
+  std::snprintf(m.interfaces[0].name, sizeof m.interfaces[0].name, "%s", iface);
+  m.timing.max_missed_cycles = 200;
+  m.timing.heartbeat_timeout_us = 1000000;
+  m.timing.enable_timeout_us = 2000000;
+  return m;
+}
+
+int run_vm(const char* iface, const std::string& outdir, long period_us, double until_s) {
+  const hal::can::CanMasterConfig machine = vm_machine(iface);
+  hal::can::SocketCanOptions so;
+  so.fd = true;
+  so.receive_buffer_bytes = 1 << 20;
+  auto drive_side = std::make_unique<SocketCanTransport>();
+  auto master_side = std::make_unique<SocketCanTransport>();
+  if (!drive_side->open(iface, so).ok() || !master_side->open(iface, so).ok()) return fail("open the interface twice");
+
+  // The emulator thread.
+  const model::Scara<double> plant_model;
+  auto plant = std::make_unique<Plant>(plant_model, sim::scara_friction_table2(), 2.0, 10);
+  Coupling coupling(*plant, kPeriodS, sim::can::PlantClock::kSync);
+  auto emu = std::make_unique<Emu>();
+  Emu::Config ec;
+  if (!sim::can::emulator_config_from(machine, ec)) return fail("emulator configuration from the machine");
+  SocketCanTransport* dbus[] = {drive_side.get()};
+  if (emu->configure(ec, dbus, 1) != sim::can::EmulatorError::kNone) return fail("emulator configure");
+  coupling.publish(*emu);
+  const MonotonicClock clock;
+  std::atomic<bool> stop{false};
+  emu->power_on();
+  emu->poll(clock.now_us());
+  std::thread drives([&] {
+    // The drives answer at once, like drive firmware: a real-time priority above the
+    // controller's, so on the VM's single CPU a SYNC wakes this thread before the controller
+    // runs on (best effort: without the privilege the run is merely more jittery).
+    sched_param sp{};
+    sp.sched_priority = 50;
+    pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+    while (!stop.load(std::memory_order_relaxed)) {
+      emu->poll(clock.now_us(), coupling);
+      drive_side->wait_readable(2000);
+    }
+  });
+
+  // The controller.
+  SocketCanTransport* mbus[] = {master_side.get()};
+  auto backend = std::make_unique<Backend>(machine, mbus, 1, clock);
+  const model::Scara<double> ctl_model;
+  Ctl ctl(ctl_model);
+  auto loop = std::make_unique<Loop>(*backend, ctl);
+  Loop::Config lc;
+  lc.timeout_us = 100000;
+  lc.max_stale_cycles = 100;
+  const std::uint64_t t_configure = clock.now_us();
+  const fw::LoopError ce = loop->configure(lc, nldo_config(kY));
+  const std::uint64_t t_configured = clock.now_us();
+  if (ce != fw::LoopError::kNone) {
+    stop = true;
+    drives.join();
+    std::printf("configure: %s\n", backend->error_text());
+    return fail("loop configure");
+  }
+  loop->request_enable();
+
+  const long n = std::lround(until_s / kPeriodS);
+  V4 sum = V4::Zero();
+  long running = 0, held = 0, late_wakeups = 0, rebased = 0;
+  double max_late_us = 0.0;
+  timespec next{};
+  clock_gettime(CLOCK_MONOTONIC, &next);
+  std::uint64_t first_us = 0, last_us = 0;
+  long k = 0;
+  bool faulted = false;
+  std::string why;
+  for (long cycle = 0; k <= n; ++cycle) {
+    next.tv_nsec += period_us * 1000;
+    if (next.tv_nsec >= 1000000000) {
+      next.tv_nsec -= 1000000000;
+      ++next.tv_sec;
+    }
+    clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
+    const std::uint64_t now = clock.now_us();
+    const double late = static_cast<double>(now) - (static_cast<double>(next.tv_sec) * 1e6 + static_cast<double>(next.tv_nsec) * 1e-3);
+    if (late > static_cast<double>(period_us)) ++late_wakeups;
+    if (late > max_late_us) max_late_us = late;
+    const double t = static_cast<double>(k) * kPeriodS;
+    const auto c = loop->cycle(reference_at(t));
+    Loop::Record rec;
+    while (loop->telemetry().pop(rec)) {
+    }
+    if (c.state == fw::LoopState::kFault) {
+      faulted = true;
+      char buf[256];
+      backend->format_fault(buf, sizeof buf);
+      char more[200];
+      const fw::LoopCounters& lcn = loop->counters();
+      std::snprintf(more, sizeof more, " (cycle %ld, read %s, missing %u, stale %u, held %u, t = %.1f ms after configure)", cycle,
+                    hal::to_string(c.read_status), lcn.missing_samples, lcn.stale_samples, lcn.held_cycles,
+                    static_cast<double>(now - t_configured) * 1e-3);
+      why = std::string(fw::to_string(c.error)) + ": " + buf + more;
+      break;
+    }
+    if (c.state != fw::LoopState::kRunning) continue;  // not yet enabled
+    if (k == 0) {  // enable() ran its handshake inside this cycle: the schedule starts here
+      clock_gettime(CLOCK_MONOTONIC, &next);
+      first_us = clock.now_us();
+      late_wakeups = 0;
+      max_late_us = 0.0;
+    } else if (late > 2.0 * static_cast<double>(period_us)) {
+      clock_gettime(CLOCK_MONOTONIC, &next);  // a stall: no burst of catch-up cycles
+      ++rebased;
+    }
+    last_us = now;
+    if (c.held) {
+      ++held;  // the reference time still advances: the manoeuvre is real time
+    } else {
+      sum += (reference_at(t).q - loop->last_sample().q).cwiseAbs2();
+      ++running;
+    }
+    ++k;
+    (void)cycle;
+  }
+  // Let the last SYNC be answered, then stop the drives.
+  const std::uint64_t end_wait = clock.now_us() + 20000;
+  while (clock.now_us() < end_wait) master_side->wait_readable(1000);
+  stop = true;
+  drives.join();
+
+  const hal::can::CanCounters& cc = backend->can_counters();
+  const V4 rms = running > 0 ? V4((sum / static_cast<double>(running)).cwiseSqrt()) : V4::Zero();
+  const double run_s = static_cast<double>(last_us - first_us) * 1e-6;
+  std::ofstream out(outdir + "/result.txt");
+  out.precision(9);
+  out << "faulted " << (faulted ? 1 : 0) << "\nperiod_us " << period_us << "\nuntil_s " << until_s << "\n"
+      << "configure_ms " << static_cast<double>(t_configured - t_configure) * 1e-3 << "\n"
+      << "cycles " << k << "\nrunning " << running << "\nheld " << held << "\n"
+      << "avg_period_us " << (k > 1 ? run_s * 1e6 / static_cast<double>(k - 1) : 0.0) << "\n"
+      << "late_wakeups " << late_wakeups << "\nmax_late_us " << max_late_us << "\nrebased " << rebased << "\n"
+      << "rms " << rms(0) << " " << rms(1) << " " << rms(2) << " " << rms(3) << "\n"
+      << "master_rx " << cc.rx_frames << "\nmaster_tx " << cc.tx_frames << "\nmaster_tpdos " << cc.tpdos << "\n"
+      << "master_missed " << cc.missed_tpdo_cycles << "\nmaster_wrong_length " << cc.wrong_length << "\n"
+      << "master_unknown " << cc.unknown_ids << "\nmaster_tx_failures " << cc.tx_failures << "\n"
+      << "master_kernel_drops " << master_side->rx_dropped() << "\ndrive_kernel_drops " << drive_side->rx_dropped() << "\n"
+      << "emu_periods " << emu->periods() << "\nemu_rx_malformed " << emu->bus_counters(0).rx_malformed << "\n"
+      << "emu_tx_dropped " << emu->bus_counters(0).tx_dropped << "\n";
+  std::uint32_t tpdos = 0;
+  for (int i = 0; i < 4; ++i) tpdos += emu->counters(i).tpdos_sent;
+  out << "emu_tpdos " << tpdos << "\n";
+  out.close();
+  std::printf("vcan closed loop: %ld cycles (%ld held), %.3f s, average period %.1f us, %ld late wake-ups (max %.0f us)\n", k,
+              held, run_s, k > 1 ? run_s * 1e6 / static_cast<double>(k - 1) : 0.0, late_wakeups, max_late_us);
+  std::printf("  master rx %u tx %u, TPDOs %u, missed %u; emulator TPDOs %u; RMS %.4e %.4e %.4e %.4e\n", cc.rx_frames, cc.tx_frames,
+              cc.tpdos, cc.missed_tpdo_cycles, tpdos, rms(0), rms(1), rms(2), rms(3));
+  if (faulted) {
+    std::printf("fault: %s\n", why.c_str());
+    return fail("the loop faulted");
+  }
+  return 0;
+}
+
+// ---- host side ------------------------------------------------------------------------------
+std::map<std::string, std::string> read_result(const std::string& path) {
+  std::map<std::string, std::string> r;
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    const std::size_t sp = line.find(' ');
+    if (sp != std::string::npos) r[line.substr(0, sp)] = line.substr(sp + 1);
+  }
+  return r;
+}
+
+// One `candump -L` line: "(sec.usec) iface ID#HEX" (classic) or "ID##F HEX" (FD: one flags
+// nibble, then the data). Written here from the log format, without can-utils' code.
+struct LogFrame {
+  double t = 0.0;
+  std::uint32_t id = 0;
+  bool fd = false;
+  int len = 0;
+  std::uint8_t data[64] = {};
+};
+
+bool parse_line(const std::string& line, LogFrame& f) {
+  std::istringstream in(line);
+  std::string ts, iface, body;
+  if (!(in >> ts >> iface >> body) || ts.size() < 3 || ts.front() != '(') return false;
+  f.t = std::strtod(ts.c_str() + 1, nullptr);
+  const std::size_t hash = body.find('#');
+  if (hash == std::string::npos || hash == 0 || hash > 8) return false;
+  f.id = static_cast<std::uint32_t>(std::strtoul(body.substr(0, hash).c_str(), nullptr, 16));
+  std::size_t at = hash + 1;
+  f.fd = at < body.size() && body[at] == '#';
+  if (f.fd) at += 2;  // '#' and the flags nibble
+  const std::string hex = body.substr(at);
+  if (hex.size() % 2 != 0 || hex.size() > 128) return false;
+  f.len = static_cast<int>(hex.size() / 2);
+  for (int i = 0; i < f.len; ++i) f.data[i] = static_cast<std::uint8_t>(std::strtoul(hex.substr(2 * static_cast<std::size_t>(i), 2).c_str(), nullptr, 16));
+  return true;
+}
+
+int check(const std::string& outdir) {
+  int failures = 0;
+  auto expect = [&](bool ok, const std::string& what) {
+    std::printf("%s: %s\n", ok ? "ok  " : "FAIL", what.c_str());
+    if (!ok) ++failures;
+  };
+  std::map<std::string, std::string> r = read_result(outdir + "/result.txt");
+  if (r.empty()) return fail("result.txt missing (did the VM run?)");
+  auto num = [&](const char* key) { return std::strtod(r[key].c_str(), nullptr); };
+
+  std::ifstream log(outdir + "/candump.log");
+  if (!log) return fail("candump.log missing");
+  std::string line;
+  long lines = 0, bad = 0, syncs = 0, tpdos = 0, rpdos = 0, beats = 0, sdo = 0, nmt = 0, emcy = 0, other = 0, bad_tpdo = 0;
+  long tpdos_since_sync = 0, sync_groups_short = 0;
+  std::map<std::uint32_t, long> per_node_tpdo;
+  double t_first_sync = 0.0, t_last_sync = 0.0;
+  while (std::getline(log, line)) {
+    if (line.empty()) continue;
+    ++lines;
+    LogFrame f;
+    if (!parse_line(line, f)) {
+      ++bad;
+      continue;
+    }
+    if (f.id == 0x080) {
+      if (syncs > 1 && tpdos_since_sync != 4) ++sync_groups_short;  // the previous SYNC's answers
+      tpdos_since_sync = 0;
+      if (syncs == 0) t_first_sync = f.t;
+      t_last_sync = f.t;
+      ++syncs;
+    } else if (f.id >= 0x181 && f.id <= 0x184) {
+      ++tpdos;
+      ++tpdos_since_sync;
+      ++per_node_tpdo[f.id - 0x180];
+      // fd_pdo_set: statusword + position + velocity = 10 bytes in a 12-byte FD frame
+      if (!f.fd || f.len != 12) ++bad_tpdo;
+    } else if (f.id >= 0x201 && f.id <= 0x204) {
+      ++rpdos;
+    } else if (f.id >= 0x701 && f.id <= 0x704) {
+      ++beats;
+    } else if ((f.id >= 0x581 && f.id <= 0x584) || (f.id >= 0x601 && f.id <= 0x604)) {
+      ++sdo;
+    } else if (f.id == 0x000) {
+      ++nmt;
+    } else if (f.id >= 0x081 && f.id <= 0x084) {
+      ++emcy;
+    } else {
+      ++other;
+    }
+  }
+  const double bus_s = t_last_sync - t_first_sync;
+  std::printf("candump: %ld lines: %ld SYNC, %ld TPDO, %ld RPDO, %ld heartbeat, %ld SDO, %ld NMT, %ld EMCY, %ld other; %.0f frames/s over %.3f s\n",
+              lines, syncs, tpdos, rpdos, beats, sdo, nmt, emcy, other, bus_s > 0 ? static_cast<double>(lines) / bus_s : 0.0, bus_s);
+  std::printf("result: cycles %s held %s avg_period_us %s late_wakeups %s max_late_us %s configure_ms %s\n", r["cycles"].c_str(),
+              r["held"].c_str(), r["avg_period_us"].c_str(), r["late_wakeups"].c_str(), r["max_late_us"].c_str(), r["configure_ms"].c_str());
+  expect(num("faulted") == 0, "the loop ran the whole manoeuvre without a fault");
+  expect(bad == 0, "every candump line parses");
+  expect(other == 0 && emcy == 0, "no frame on an unexpected id, no EMCY");
+  expect(bad_tpdo == 0, "every TPDO is a 12-byte CAN FD frame");
+  // Lost frames, from the two ends of the bus: every SYNC the master sent (5 frames per
+  // period: 4 RPDOs + SYNC) reached the drives, every drive answered each one, and the master
+  // decoded every answer but the last SYNC's (sent as the run ended).
+  const double periods = num("emu_periods");
+  expect(num("emu_tpdos") == 4.0 * periods, "lost frames = 0: the drives answered every SYNC (" + r["emu_tpdos"] + " TPDOs, " +
+                                                r["emu_periods"] + " SYNCs)");
+  expect(num("master_tpdos") == num("emu_tpdos") - 4.0, "lost frames = 0: the master decoded every TPDO but the last SYNC's");
+  // The candump log, decoded independently: the same frame kinds in the same proportions.
+  // candump is an ordinary process on the VM's single emulated CPU; during an emulation stall
+  // its socket queue overflows and it drops frames the bus did carry (the endpoints' counters
+  // above prove they arrived). Those drops are counted here, not hidden; measured 0.3 % and
+  // 7.3 % in two runs on this loaded 2-core host, so the bound is 25 % (a log that lost more is
+  // no record of the run). The remedy is a larger candump receive buffer in run.sh.
+  const long logged_pdo = tpdos + rpdos + syncs;
+  const double sent_pdo = 4.0 * periods + 4.0 * periods + periods;
+  const double candump_drops = sent_pdo - static_cast<double>(logged_pdo);
+  std::printf("candump dropped %.0f of %.0f cyclic frames (%.3f %%)\n", candump_drops, sent_pdo, 100.0 * candump_drops / sent_pdo);
+  const double drop_fraction = candump_drops / sent_pdo;
+  expect(candump_drops >= 0.0 && drop_fraction <= 0.25, "the log holds >= 75 % of the cyclic frames, never more than sent");
+  bool balanced = true;
+  for (std::uint32_t node = 1; node <= 4; ++node)
+    balanced = balanced && per_node_tpdo[node] <= static_cast<long>(periods) &&
+               static_cast<double>(per_node_tpdo[node]) >= (1.0 - 2.0 * drop_fraction) * periods - 1.0;
+  expect(balanced, "each node's TPDOs in the log: at most one per SYNC sent, short only by the candump drops");
+  expect(num("master_wrong_length") == 0 && num("master_unknown") == 0 && num("master_tx_failures") == 0,
+         "the master saw no malformed or unknown frame and no send failure");
+  expect(num("master_kernel_drops") == 0 && num("drive_kernel_drops") == 0, "no kernel receive drops");
+  const double until_s = num("until_s"), period_us = num("period_us");
+  expect(num("cycles") == std::round(until_s / kPeriodS) + 1, "one cycle per simulated ms over 0 <= t <= " + r["until_s"] + " s");
+  // Average period, not deadlines (emulation jitter). A stall longer than two periods restarts
+  // the schedule (no burst of catch-up cycles), so stalls lengthen the average: measured
+  // +1.8 % and +2.3 % (stalls up to 179 ms); bound 5 %.
+  expect(std::fabs(num("avg_period_us") - period_us) < 0.05 * period_us, "average period within 5 % of " + r["period_us"] + " us");
+  const double beats_expected = 4.0 * bus_s / 0.1;  // 4 drives, 100 ms, over the logged span
+  expect(static_cast<double>(beats) <= beats_expected + 8.0 &&
+             static_cast<double>(beats) >= (1.0 - 2.0 * drop_fraction) * beats_expected - 8.0,
+         "heartbeats at the 100 ms producer period (" + std::to_string(beats) + " logged, " +
+             std::to_string(static_cast<long>(beats_expected)) + " expected, less the candump drops)");
+  std::printf("sync groups not of 4 TPDOs (answer after the next SYNC: late, not lost): %ld\n", sync_groups_short);
+
+  // RMS against the in-process run with the CST delay (test_can_closed_loop.cpp). Held cycles
+  // (a late TPDO set) are outside the quantisation argument; they are reported, and the run is
+  // compared only if they are under 1 % of the cycles.
+  const model::Scara<double> plant_model;
+  Plant ref_plant(plant_model, sim::scara_friction_table2(), 2.0, 10);
+  DelayedPlant delayed(ref_plant);
+  const RunResult ref = run_sim_backend(delayed, kY, until_s);
+  expect(ref.ok, "the in-process reference ran");
+  std::istringstream rs(r["rms"]);
+  V4 rms_vm;
+  rs >> rms_vm(0) >> rms_vm(1) >> rms_vm(2) >> rms_vm(3);
+  const V4 tol = rms_tolerance(vm_machine("vcan0"), kY);
+  expect(num("held") <= 0.01 * num("cycles"), "held cycles <= 1 % (" + r["held"] + ")");
+  for (int i = 0; i < 4; ++i) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "joint %d RMS: vcan %.4e, in-process (CST delay) %.4e, |diff| %.2e <= %.2e", i + 1, rms_vm(i), ref.rms(i),
+                  std::fabs(rms_vm(i) - ref.rms(i)), tol(i));
+    expect(std::fabs(rms_vm(i) - ref.rms(i)) <= tol(i), buf);
+  }
+  return failures == 0 ? 0 : 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::string mode = argc >= 2 ? argv[1] : "";
+  if (mode == "vm" && argc >= 4 && argc <= 6)
+    return run_vm(argv[2], argv[3], argc >= 5 ? std::atol(argv[4]) : 1000, argc >= 6 ? std::atof(argv[5]) : kDurationS);
+  if (mode == "check" && argc == 3) return check(argv[2]);
+  std::fprintf(stderr, "usage: %s vm <iface> <outdir> [period_us [until_s]] | check <outdir>\n", argv[0]);
+  return 2;
+}
