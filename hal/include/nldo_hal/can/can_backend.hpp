@@ -23,9 +23,15 @@
 //             timing.max_missed_cycles cycles the drive is lost (a fault).
 //     write() sends every drive's RPDO (controlword + target torque) and THEN the SYNC: in CST
 //             the drives latch synchronous RPDOs and sample their TPDOs on SYNC, so the torque
-//             computed from sample k is applied at the SYNC that ends write() of cycle k, one
-//             computation time after the sample instead of a whole period later; the TPDOs
-//             answering that SYNC are what the next read() finds.
+//             computed in cycle k is applied at the SYNC that ends write() of cycle k; the TPDOs
+//             answering that SYNC are what the next read() finds. The sample read in cycle k
+//             was taken at the SYNC of cycle k - 1: from measurement to actuation there is ONE
+//             WHOLE PERIOD (inherent to synchronous RPDOs: sample and apply at the same SYNC).
+//             For the observer this moves the sampled-data limit from dt lambda_max(Y M^-1) < 2
+//             to < 1 (error recursion e+ = e - a e-, stable for 0 < a < 1): for the SCARA at
+//             1 kHz y < 57 instead of 114.8; the drive emulator's closed-loop test shows
+//             y = 95.8 diverging and y = 40 holding over CAN
+//             (CanClosedLoop.TheCstDelayHalvesTheObserverGainLimit).
 //
 // What a drive (or the drive emulator) must implement for this master: NMT reset communication
 // -> boot-up heartbeat 0x700+id [0x00]; NMT start; SDO expedited upload of 0x6076:0 (u32) and
