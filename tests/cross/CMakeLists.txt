@@ -13,6 +13,10 @@
 # the startup's __assert_func is linked in the check. Turn the suite off with
 # -DNLDO_CROSS_TESTS=OFF on machines without the Arm toolchain (toolchain/install-deps.sh).
 
+# Host unit test of the SCARA closed-form inertia solve the firmware's budget relies on (runs
+# without the Arm toolchain: before the early return below).
+nldo_add_gtest(nldo_scara_solver_tests SOURCES test_scara_inertia_solver.cpp)
+
 option(NLDO_CROSS_TESTS "Cortex-M cross build + QEMU tests (needs gcc-arm-none-eabi, qemu-system-arm)" ON)
 if(NOT NLDO_CROSS_TESTS)
   return()
@@ -101,3 +105,75 @@ add_test(NAME cross.bit_exact_host_vs_cortex_m
           -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_digests.cmake)
 set_tests_properties(cross.bit_exact_host_vs_cortex_m PROPERTIES
   TIMEOUT 60 FIXTURES_REQUIRED "cross_cortex-m3_built;cross_cortex-m4f_built")
+
+# --- The bare-metal FIRMWARE (firmware/cortex_m): the application images themselves ----------
+# Per CPU, a fresh configure + build of firmware/cortex_m (its own cross project), then:
+#   cross.<cpu>.firmware_no_heap      check_no_malloc.cmake on every firmware image (no heap,
+#                                     no exception runtime/tables, no RTTI, no stdio)
+#   cross.firmware_bit_exact_<app>    the host twin of app.cpp and the images on mps2-an385
+#                                     (Cortex-M3) and mps2-an386 (Cortex-M4F) print identical
+#                                     output digests (ControlLoop -> JointController on the
+#                                     recorded sequence; the loop and the direct step agree)
+#   cross.cortex-m3.firmware_paced_1khz  the real-board pacing (1 kHz SysTick, WFI) on mps2:
+#                                     passes only if no period overran and no check failed
+# Images are MinSizeRel (-Os -DNDEBUG) with the 1 kHz path at -O2 (firmware/cortex_m), i.e.
+# what would be flashed. The QEMU runs here are plain (no -icount): the instruction counts
+# are the report's job (toolchain/qemu-cortex-m-report.sh), not a test's.
+set(fw_source_dir ${PROJECT_SOURCE_DIR}/firmware/cortex_m)
+set(fw_apps scara_q16 scara_float puma_float)
+foreach(cpu cortex-m3 cortex-m4f)
+  set(fw_binary_dir ${CMAKE_CURRENT_BINARY_DIR}/firmware-${cpu})
+  add_test(NAME cross.${cpu}.firmware_configure
+    COMMAND ${CMAKE_COMMAND} ${fresh} -S ${fw_source_dir} -B ${fw_binary_dir}
+            -G ${CMAKE_GENERATOR} ${make_program}
+            -DCMAKE_TOOLCHAIN_FILE=${PROJECT_SOURCE_DIR}/toolchain/arm-none-eabi-${cpu}.cmake
+            -DCMAKE_BUILD_TYPE=MinSizeRel -DNLDO_WERROR=${NLDO_WERROR})
+  set_tests_properties(cross.${cpu}.firmware_configure PROPERTIES
+    TIMEOUT 60 FIXTURES_SETUP cross_${cpu}_fw_configured)
+  add_test(NAME cross.${cpu}.firmware_build COMMAND ${CMAKE_COMMAND} --build ${fw_binary_dir} --parallel 2)
+  set_tests_properties(cross.${cpu}.firmware_build PROPERTIES
+    TIMEOUT 300 PROCESSORS 2
+    FIXTURES_REQUIRED cross_${cpu}_fw_configured FIXTURES_SETUP cross_${cpu}_fw_built)
+  # One test, check_no_malloc.cmake once per image (check_firmware_images.cmake).
+  add_test(NAME cross.${cpu}.firmware_no_heap
+    COMMAND ${CMAKE_COMMAND} "-DCHECKS=${fw_apps}" -DDIR=${fw_binary_dir} -DNM=${NLDO_ARM_NM}
+            -DOBJDUMP=${NLDO_ARM_OBJDUMP} -DSIZE=${NLDO_ARM_SIZE} -DCHECKER=${checker}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/check_firmware_images.cmake)
+  set_tests_properties(cross.${cpu}.firmware_no_heap PROPERTIES
+    TIMEOUT 60 FIXTURES_REQUIRED cross_${cpu}_fw_built)
+endforeach()
+
+foreach(app IN LISTS fw_apps)
+  string(TOUPPER ${app} app_macro)
+  add_executable(nldo_fw_host_${app} ${fw_source_dir}/app.cpp ${fw_source_dir}/control_step.cpp
+                 fw_host_board.cpp)
+  target_link_libraries(nldo_fw_host_${app} PRIVATE nldo::nldo nldo_build_flags)
+  target_include_directories(nldo_fw_host_${app} PRIVATE ${fw_source_dir}
+    ${PROJECT_SOURCE_DIR}/hal/include ${PROJECT_SOURCE_DIR}/firmware/include)
+  target_compile_definitions(nldo_fw_host_${app} PRIVATE NLDO_FW_APP_${app_macro})
+  if(app STREQUAL "puma_float")
+    # Eigen's SSE packet reductions sum the 6-vectors of the chain in another order than the
+    # scalar loops on the Cortex-M (no SIMD there), so a vectorised host build differs in the
+    # last bits (measured: digest 0x5e4e800d vs 0x6010756f). The 4x4 SCARA products are not
+    # reordered. Scalar Eigen on the host reproduces the target bit for bit.
+    target_compile_definitions(nldo_fw_host_${app} PRIVATE EIGEN_DONT_VECTORIZE)
+  endif()
+  add_test(NAME cross.firmware_bit_exact_${app}
+    COMMAND ${CMAKE_COMMAND} -DHOST=$<TARGET_FILE:nldo_fw_host_${app}> -DQEMU=${NLDO_QEMU_SYSTEM_ARM}
+            "-DIMAGES=mps2-an385=${CMAKE_CURRENT_BINARY_DIR}/firmware-cortex-m3/nldo_fw_${app}.elf;mps2-an386=${CMAKE_CURRENT_BINARY_DIR}/firmware-cortex-m4f/nldo_fw_${app}.elf"
+            -DMIN_LINES=2 -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_digests.cmake)
+  set_tests_properties(cross.firmware_bit_exact_${app} PROPERTIES
+    TIMEOUT 60 FIXTURES_REQUIRED "cross_cortex-m3_fw_built;cross_cortex-m4f_fw_built")
+endforeach()
+
+# -icount shift=0,sleep=off: virtual time = instructions (1 ns each), and idle time (WFI) jumps
+# to the next SysTick, so the run is deterministic and takes ~0.2 s; in real time a loaded
+# host would make QEMU itself overrun the period.
+add_test(NAME cross.cortex-m3.firmware_paced_1khz
+  COMMAND ${NLDO_QEMU_SYSTEM_ARM} -M mps2-an385 -nographic -monitor none -serial none
+          -semihosting-config enable=on,target=native -icount shift=0,sleep=off
+          -kernel ${CMAKE_CURRENT_BINARY_DIR}/firmware-cortex-m3/nldo_fw_scara_q16_paced.elf)
+set_tests_properties(cross.cortex-m3.firmware_paced_1khz PROPERTIES
+  TIMEOUT 30 FIXTURES_REQUIRED cross_cortex-m3_fw_built
+  PASS_REGULAR_EXPRESSION "paced_overruns 0\n.*failures 0")
+

@@ -1,14 +1,18 @@
 # Runs the host build of core_link_check and each QEMU image, and fails unless every
 # "digest 0x..." line (float, double, Q16.16) is identical across all of them.
-# -DHOST=<exe> -DQEMU=<qemu-system-arm> "-DIMAGES=machine=elf;machine=elf"
+# -DHOST=<exe> -DQEMU=<qemu-system-arm> "-DIMAGES=machine=elf;machine=elf" [-DMIN_LINES=n]
+# MIN_LINES: digest lines the host must print (default 3: core_link_check's float, double, Q).
+if(NOT DEFINED MIN_LINES)
+  set(MIN_LINES 3)
+endif()
 execute_process(COMMAND ${HOST} OUTPUT_VARIABLE host_out RESULT_VARIABLE host_rc)
 if(NOT host_rc EQUAL 0)
   message(FATAL_ERROR "host run failed (${host_rc}):\n${host_out}")
 endif()
 string(REGEX MATCHALL "[^\n]*digest 0x[0-9a-f]+" host_lines "${host_out}")
 list(LENGTH host_lines n)
-if(n LESS 3)
-  message(FATAL_ERROR "expected 3 digest lines from the host, got:\n${host_out}")
+if(n LESS MIN_LINES)
+  message(FATAL_ERROR "expected ${MIN_LINES} digest lines from the host, got:\n${host_out}")
 endif()
 message(STATUS "host:\n${host_out}")
 foreach(image IN LISTS IMAGES)

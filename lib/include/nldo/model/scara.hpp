@@ -7,6 +7,7 @@
 #include "nldo/core/scalar.hpp"
 #include "nldo/core/trig.hpp"
 #include "nldo/core/types.hpp"
+#include "nldo/model/scara_inertia_solver.hpp"
 
 namespace nldo::model {
 
@@ -47,6 +48,9 @@ class Scara {
   using Matrix = SquareMat<Scalar, kDof>;
   static constexpr JointType kJointTypes[kDof] = {JointType::kRevolute, JointType::kRevolute,
                                                   JointType::kPrismatic, JointType::kRevolute};
+
+  // M^-1 b in closed form for this M's structure (core/inertia_solver.hpp).
+  using InertiaSolver = ScaraInertiaSolver<Scalar>;
 
   // Per-step workspace (Pinocchio style): the trigonometry of the current q.
   struct Data {

@@ -1,0 +1,224 @@
+// The bare-metal joint-controller application: the host's control step, unchanged,
+//   ControlLoop<ReplayBackend, JointController<Model>>::cycle():
+//     read -> validity checks -> observer estimate -> computed torque -> limits -> write
+//     -> observer update -> telemetry ring,
+// on a recorded input sequence (recorded_input.hpp), with every output's bit pattern folded
+// into an FNV-1a digest printed through semihosting. The host twin (tests/cross) compiles this
+// same file, so equal digests mean bit-identical outputs on x86-64 and the Cortex-M.
+//
+// Build variants (one image each; exactly one NLDO_FW_APP_* must be defined):
+//   NLDO_FW_APP_SCARA_Q16    the SCARA of the paper in Q16.16 (the Cortex-M3's reason to exist)
+//   NLDO_FW_APP_SCARA_FLOAT  the SCARA in float (software float on the M3, FPv4 on the M4F)
+//   NLDO_FW_APP_PUMA_FLOAT   a 6-DOF general chain, SerialChain<6, float> of the PUMA 560
+//   NLDO_FW_PACED_1KHZ       the real-board pacing: SysTick at 1 kHz from NLDO_FW_CORE_CLOCK_HZ,
+//                            one cycle per tick (WFI in between), overruns counted. Without it
+//                            the replay runs free and is measured (QEMU -icount shift=0).
+//
+// The run prints (all "name value" lines; the report script parses them):
+//   digest        FNV-1a of torque and tau_hat of every cycle (must match the host)
+//   step_digest   the same outputs from JointController::step called directly (must equal it)
+//   ticks_per_2e6_instructions  calibration: SysTick ticks for 2,000,000 known instructions
+//   tick_overhead_mean_x100     SysTick ticks of an empty measurement (two reads)
+//   cycle_ticks_mean_x100 / cycle_ticks_max      ControlLoop::cycle, SysTick ticks
+//   step_ticks_mean_x100 / step_ticks_max        JointController::step alone
+//   stack_used_bytes / stack_size_bytes          painted high-water mark of the whole run
+//   controller_bytes / loop_bytes / model_bytes  sizeof of the objects (static RAM)
+// main() returns the number of failed checks (QEMU's exit status).
+
+#include <cstdint>
+#include <cstring>
+
+#include "app_config.hpp"
+#include "board.hpp"
+
+#ifndef NLDO_FW_CORE_CLOCK_HZ
+#define NLDO_FW_CORE_CLOCK_HZ 25000000u  // QEMU mps2: SysTick's processor clock is 25 MHz
+#endif
+
+namespace {
+
+namespace rec = nldo::fw::recorded;
+using namespace nldo::fw::app;
+
+// The recorded sequence and the study's constant set point.
+#if defined(NLDO_FW_APP_PUMA_FLOAT)
+const auto& kQRaw = rec::kPumaQRaw;
+const auto& kQdRaw = rec::kPumaQdRaw;
+constexpr double kSetPoint[kDof] = {0.0, -0.5, 1.0, 0.0, 0.2, 0.0};
+#else
+const auto& kQRaw = rec::kScaraQRaw;
+const auto& kQdRaw = rec::kScaraQdRaw;
+constexpr double kSetPoint[kDof] = {3.14159265358979 / 5, 3.14159265358979 / 8, 0.01,
+                                    3.14159265358979 / 6};
+#endif
+
+Model make_model() {
+#if defined(NLDO_FW_APP_PUMA_FLOAT)
+  return Model(nldo::model::puma560_description());
+#else
+  return Model();
+#endif
+}
+
+typename Controller::Config controller_config() {
+  typename Controller::Config cfg;
+#if defined(NLDO_FW_APP_PUMA_FLOAT)
+  // Y below the sampled-data limit dt * lambda_max(Y M^-1) < 2 (link 6: 3.9e-5 kg m^2).
+  cfg.gains.kp = Vector::Constant(Scalar(2));
+  cfg.gains.kv = Vector::Constant(Scalar(1.5));
+  cfg.observer.y = nldo::observer::scalar_gain<kDof>(0.05);
+  cfg.torque_limit = Vector::Constant(Scalar(200));
+#else
+  // The study's SCARA: Kp = 2 I, Kv = 1.5 I, Y = 95.8 I (errata), 1 kHz.
+  cfg.gains.kp = Vector::Constant(Scalar(2));
+  cfg.gains.kv = Vector::Constant(Scalar(1.5));
+  cfg.observer.y = nldo::observer::scalar_gain<kDof>(95.8);
+  cfg.torque_limit = Vector::Constant(Scalar(100));
+#endif
+  cfg.observer.period_s = 1e-3;
+  return cfg;
+}
+
+// FNV-1a over the bit patterns of the outputs.
+struct Digest {
+  std::uint32_t state = 2166136261u;
+  void add(const Vector& v) {
+    for (int i = 0; i < kDof; ++i) {
+      const Scalar value = v(i);
+      unsigned char bytes[sizeof(Scalar)];
+      std::memcpy(bytes, &value, sizeof(Scalar));
+      for (unsigned char byte : bytes) state = (state ^ byte) * 16777619u;
+    }
+  }
+};
+
+struct TickStats {
+  std::uint32_t sum = 0;
+  std::uint32_t max = 0;
+  void add(std::uint32_t ticks) {
+    sum += ticks;
+    if (ticks > max) max = ticks;
+  }
+};
+
+void print(const char* name, std::uint32_t value, int base = 10) {
+  nldo_fw_write0(name);
+  nldo_fw_write0(base == 16 ? " 0x" : " ");
+  nldo_fw_write_u32(value, base);
+  nldo_fw_write0("\n");
+}
+
+const Model g_model = make_model();
+Backend g_backend(kQRaw, kQdRaw, rec::kRecordedSamples, rec::kRecordedPeriodUs);
+
+}  // namespace
+
+namespace nldo::fw::app {
+Controller g_controller(g_model);
+Loop g_loop(g_backend, g_controller);
+}  // namespace nldo::fw::app
+
+int main() {
+  int failures = 0;
+  Reference ref;
+  for (int i = 0; i < kDof; ++i) ref.q(i) = nldo::from_double<Scalar>(kSetPoint[i]);
+
+  typename Loop::Config loop_config;
+  if (g_loop.configure(loop_config, controller_config()) != nldo::fw::LoopError::kNone) ++failures;
+  if (g_loop.request_enable() != nldo::fw::LoopError::kNone) ++failures;
+
+#if defined(NLDO_FW_PACED_1KHZ)
+  constexpr std::uint32_t kReload = NLDO_FW_CORE_CLOCK_HZ / 1000u - 1u;
+  const bool timed = nldo_fw_start_systick(kReload);
+#else
+  const bool timed = nldo_fw_start_systick(0x00FFFFFFu);
+#endif
+  const std::uint32_t calibration = timed ? nldo_fw_calibration_ticks(1000000u) : 0u;
+  // Cost of one nldo_fw_ticks() pair, averaged (subtracted from the means by the report).
+  std::uint32_t overhead_sum = 0;
+  for (int k = 0; k < rec::kRecordedSamples; ++k) {
+    const std::uint32_t a = nldo_fw_ticks();
+    const std::uint32_t b = nldo_fw_ticks();
+    overhead_sum += b - a;
+  }
+
+  // --- the firmware loop on the recorded sequence ---
+  Digest digest;
+  TickStats cycle_ticks;
+  [[maybe_unused]] std::uint32_t overruns = 0;
+  [[maybe_unused]] std::uint32_t period_ticks_max = 0;  // paced: ticks from the period start to cycle end
+  [[maybe_unused]] std::uint32_t seen = nldo_fw_systick_interrupts();
+  typename Loop::Record record;
+  for (int k = 0; k < rec::kRecordedSamples; ++k) {
+#if defined(NLDO_FW_PACED_1KHZ)
+    const std::uint32_t woke = nldo_fw_wait_for_systick(seen);
+    if (woke - seen > 1u) overruns += woke - seen - 1u;
+    seen = woke;
+    const std::uint32_t period_start = woke * (kReload + 1u);
+#endif
+    const std::uint32_t t0 = nldo_fw_ticks();
+    const auto r = nldo::fw::app::cycle(ref);
+    const std::uint32_t t1 = nldo_fw_ticks();
+    cycle_ticks.add(t1 - t0);
+#if defined(NLDO_FW_PACED_1KHZ)
+    if (t1 - period_start > period_ticks_max) period_ticks_max = t1 - period_start;
+#endif
+    if (r.state != nldo::fw::LoopState::kRunning || r.error != nldo::fw::LoopError::kNone) ++failures;
+    digest.add(r.torque);
+    digest.add(r.tau_hat);
+    while (g_loop.telemetry().pop(record)) {
+    }  // the telemetry consumer (a lower-priority task on a real board)
+  }
+  if (g_loop.telemetry().dropped() != 0u) ++failures;
+  if (g_loop.counters().running_cycles != static_cast<std::uint32_t>(rec::kRecordedSamples)) ++failures;
+
+  // --- the same control step called directly (the cost of JointController::step alone) ---
+  Digest step_digest;
+  TickStats step_ticks;
+  g_controller.reset();
+  for (int k = 0; k < rec::kRecordedSamples; ++k) {
+    Vector q, qd;
+    for (int i = 0; i < kDof; ++i) {
+      q(i) = nldo::fw::from_q16_raw<Scalar>(kQRaw[k][i]);
+      qd(i) = nldo::fw::from_q16_raw<Scalar>(kQdRaw[k][i]);
+    }
+    const std::uint32_t t0 = nldo_fw_ticks();
+    const auto out = nldo::fw::app::step(q, qd, ref);
+    const std::uint32_t t1 = nldo_fw_ticks();
+    step_ticks.add(t1 - t0);
+    if (out.error != nldo::StepError::kNone) ++failures;
+    step_digest.add(out.torque_command);
+    step_digest.add(out.tau_hat);
+  }
+  if (step_digest.state != digest.state) ++failures;
+  if (g_controller.counters().saturated_steps != 0u) ++failures;
+
+  nldo_fw_write0("nldo firmware ");
+  nldo_fw_write0(kName);
+  nldo_fw_write0(failures == 0 ? ": ok\n" : ": FAILED\n");
+  nldo_fw_write0(kName);
+  print(" digest", digest.state, 16);
+  print("step_digest", step_digest.state, 16);
+  print("samples", static_cast<std::uint32_t>(rec::kRecordedSamples));
+  print("ticks_per_2e6_instructions", calibration);
+  constexpr std::uint32_t n = static_cast<std::uint32_t>(rec::kRecordedSamples);
+  print("tick_overhead_mean_x100", (overhead_sum * 100u + n / 2u) / n);
+  print("cycle_ticks_mean_x100", (cycle_ticks.sum * 100u + n / 2u) / n);
+  print("cycle_ticks_max", cycle_ticks.max);
+  print("step_ticks_mean_x100", (step_ticks.sum * 100u + n / 2u) / n);
+  print("step_ticks_max", step_ticks.max);
+#if defined(NLDO_FW_PACED_1KHZ)
+  print("paced_period_ticks", kReload + 1u);
+  print("paced_busy_ticks_max", period_ticks_max);
+  print("paced_overruns", overruns);
+  if (overruns != 0u) ++failures;
+#endif
+  print("stack_used_bytes", nldo_fw_stack_used_bytes());
+  print("stack_size_bytes", nldo_fw_stack_size_bytes());
+  print("controller_bytes", static_cast<std::uint32_t>(sizeof(Controller)));
+  print("model_bytes", static_cast<std::uint32_t>(sizeof(Model)));
+  print("loop_bytes", static_cast<std::uint32_t>(sizeof(Loop)));
+  print("backend_bytes", static_cast<std::uint32_t>(sizeof(Backend)));
+  print("failures", static_cast<std::uint32_t>(failures));
+  return failures;
+}

@@ -1,0 +1,57 @@
+// The application's build-time selection (model, scalar, backend, loop) and the two hot entry
+// points. They live in control_step.cpp, which is compiled for speed (-O2) while the rest of
+// the image (configuration in double, printing, startup) is compiled for size (-Os): the
+// 1 kHz path is the only code whose instruction count matters, and -O2 on all of it would
+// double the flash (measured: 41 KiB vs 21 KiB for the SCARA Q16.16 image).
+#pragma once
+
+#include <cstdint>
+
+#include "nldo/fixed.hpp"  // the Q type's Eigen integration precedes any Eigen use with Q
+#include "nldo/nldo.hpp"
+#include "nldo_fw/control_loop.hpp"
+#include "recorded_input.hpp"
+#include "replay_backend.hpp"
+
+#if defined(NLDO_FW_APP_PUMA_FLOAT)
+#include "nldo/model/puma560.hpp"
+#include "nldo/model/serial_chain.hpp"
+#endif
+
+namespace nldo::fw::app {
+
+#if defined(NLDO_FW_APP_SCARA_Q16)
+using Scalar = nldo::fixed::Q<16>;
+using Model = nldo::model::Scara<Scalar>;
+inline constexpr int kDof = 4;
+inline constexpr const char* kName = "scara_q16";
+#elif defined(NLDO_FW_APP_SCARA_FLOAT)
+using Scalar = float;
+using Model = nldo::model::Scara<Scalar>;
+inline constexpr int kDof = 4;
+inline constexpr const char* kName = "scara_float";
+#elif defined(NLDO_FW_APP_PUMA_FLOAT)
+using Scalar = float;
+using Model = nldo::model::SerialChain<6, Scalar>;
+inline constexpr int kDof = 6;
+inline constexpr const char* kName = "puma560_float";
+#else
+#error "define one of NLDO_FW_APP_SCARA_Q16, NLDO_FW_APP_SCARA_FLOAT, NLDO_FW_APP_PUMA_FLOAT"
+#endif
+
+using Vector = nldo::Vec<Scalar, kDof>;
+using Controller = nldo::control::JointController<Model>;
+using Backend = nldo::fw::ReplayBackend<Scalar, kDof>;
+inline constexpr std::size_t kTelemetryRecords = 16;  // drained every cycle by main()
+using Loop = nldo::fw::ControlLoop<Backend, Controller, kTelemetryRecords>;
+using Reference = nldo::control::Reference<Scalar, kDof>;
+
+// Defined in app.cpp (static storage: their RAM is .bss, counted by arm-none-eabi-size).
+extern Controller g_controller;
+extern Loop g_loop;
+
+// control_step.cpp: one ControlLoop cycle, and one JointController step on its own.
+nldo::fw::CycleResult<Scalar, kDof> cycle(const Reference& ref);
+nldo::control::StepOutput<Scalar, kDof> step(const Vector& q, const Vector& qd, const Reference& ref);
+
+}  // namespace nldo::fw::app
