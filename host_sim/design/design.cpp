@@ -461,6 +461,12 @@ void sampled_data_check(const std::vector<std::unique_ptr<DynModel>>& models, co
   // Symmetric Y > 0: eig(Y M^-1) are real in (0, lambda_max(Y)/sigma1]: the certified test is
   // dt * lambda_max(Y) / sigma1 < 2; otherwise only the sampled spectral radius.
   d.sd_ok = rho < 1.0 && (!symmetric || dt * d.sd_bound < 2.0);
+  const double sigma2 = spec.use_margin ? b.sigma2.bound : b.sigma2.sampled;
+  const double zeta = spec.use_margin ? b.zeta.bound : b.zeta.sampled;
+  const double xn2 = d.x_norm * d.x_norm;
+  const double g = d.y_norm / sigma1;
+  const double c = 1.0 / sigma1 + 2.0 * g * zeta * xn2 + dt * g * g * zeta * xn2;
+  d.rate_sampled_data = d.rate_certified - dt * c / (2.0 * sigma2 * xn2);
 }
 
 FixedPoint fixed_point_analysis(const Robot& robot, const Spec& s, const Bounds& b, const Design& d) {

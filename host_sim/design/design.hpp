@@ -40,6 +40,7 @@ struct ChainLinkJson {  // a LinkDescription in SI units (angles already in rad)
   double axis_sign = 1, mass = 0;
   double com[3] = {0, 0, 0};
   double inertia[6] = {0, 0, 0, 0, 0, 0};  // xx yy zz xy xz yz
+  double armature = 0;                      // G^2 Jm (kg m^2, kg if prismatic), on M_ii
 };
 
 struct Robot {
@@ -47,6 +48,7 @@ struct Robot {
   RobotKind kind = RobotKind::kChain;
   int n = 0;
   std::vector<std::string> joint_types;  // "revolute" / "prismatic"
+  std::vector<std::string> joint_names;  // URDF joint names (empty for JSON descriptions)
   VectorXd q_min, q_max, qd_max, tau_max;
   // SCARA (Table 2): m1 m2 m3 m4 I1 I2 I3 I4 a1 a2 x1 x2 g
   std::vector<double> scara;
@@ -58,7 +60,17 @@ struct Robot {
   double gravity[3] = {0, 0, -9.81};
 };
 
+// The serial chain from link `base` to link `tip` of a URDF (urdf.cpp) in modified DH: links,
+// joint types and names, limits (NaN where the URDF has none: continuous joints' positions,
+// missing velocity / effort), gravity (given in base-link coordinates) rotated into DH frame 0.
+// Throws DesignError for unsupported joints, missing inertials, a tree between base and tip.
+Robot robot_from_urdf(const std::string& urdf_xml, const std::string& origin, const std::string& base,
+                      const std::string& tip, const Eigen::Vector3d& gravity_base);
+
 // Parses and validates a robot description file. Throws DesignError naming the field.
+// "model": "urdf" takes "urdf" (a path, relative to the robot file), "base", "tip", and
+// optionally "gravity" (base-link frame), "armature" (per joint) and "limits" (any of the four
+// arrays, overriding the URDF's; required where the URDF has no limit).
 Robot load_robot(const std::string& path);
 Robot parse_robot(const std::string& json_text, const std::string& origin);
 
@@ -169,7 +181,44 @@ struct Design {
   double sd_multiplier = 0;         // worst 1 - dt lambda (the ringing mode)
   double sd_spectral_radius = 0;    // max rho(I - dt Y M^-1)
   bool sd_ok = false;
+  // Guaranteed rate of the SAMPLED observer (forward Euler at dt, exact model): the one-step
+  // change of W = e' X' M X e is -dt e'[X + X' - X' Mdot X - dt c]e with
+  // c = 1/sigma1 + 2 g zeta ||X||^2 + dt g^2 zeta ||X||^2, g = ||Y|| / sigma1 (the terms of
+  // order dt^2 that the continuous (31) drops), so W_{k+1} <= (1 - 2 r dt) W_k with
+  // r = (gamma - dt c) / (2 sigma2 ||X||^2), gamma the certified Gamma of (29).
+  double rate_sampled_data = 0;
 };
+
+// Closed-loop simulation of the designed observer (verify.cpp): the plant is the model itself
+// (M^ = M) integrated with RK4 under a zero-order hold, a computed-torque controller tracks a
+// sinusoid inside the workspace and velocity boxes, a constant disturbance acts from t = 0,
+// and the core's JointController / DisturbanceObserver run at dt with the designed Y.
+struct VerifyOptions {
+  double duration_s = 0;              // 0: clamp(8 / beta, 1.5, 5) s
+  int substeps = 10;                  // plant RK4 steps per sample: 10 kHz at 1 kHz
+  double disturbance_fraction = 0.1;  // tau_d,i = +-fraction * torque_max_i (alternating)
+  double y_scale = 1.0;               // observer runs with y_scale * Y; envelope stays Y's
+  double kp = 400.0, kv = 40.0;       // CTC gains (1/s^2, 1/s)
+};
+struct VerifyResult {
+  double rate_certified = 0;   // continuous-time guarantee of the design
+  double rate_sampled = 0;     // discrete-time guarantee used by the envelope
+  double rate_measured = 0;    // least-squares slope of -ln sqrt(W) over the decay window
+  double rate_worst = 0;       // min over the window (t >= 0.05 s) of -ln(sqrt(W_k / W_0)) / t_k
+  double error_rate_measured = 0;  // the same fit for ||tau_d - tau_d^||
+  double envelope_excess = 0;  // max_k (sqrt(W_k) - env_k) / sqrt(W_0); <= 0: inside
+  double floor = 0;            // asymptotic sqrt(W) floor of the envelope (sampling residual)
+  double max_residual = 0;     // max ||e_k|| of the sampled recursion (N m)
+  double sqrt_w0 = 0, sqrt_w_final = 0, error0 = 0, error_final = 0;
+  double max_velocity_ratio = 0;   // max_i |qd_i| / qd_max_i over every RK4 stage
+  bool in_workspace = true;        // q stayed in the spec's box at every RK4 stage
+  long samples = 0, window_samples = 0;
+  unsigned faults = 0;             // controller steps that returned an error
+  double duration_s = 0;
+};
+VerifyResult verify_in_simulation(const std::vector<std::unique_ptr<DynModel>>& models, const Robot& robot,
+                                  const Spec& spec, const Bounds& b, const Design& d, const VerifyOptions& o);
+std::string verify_text(const Spec& s, const Design& d, const VerifyResult& v);
 
 struct FixedPoint {
   struct Item { std::string name; double bound; };

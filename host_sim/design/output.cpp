@@ -103,7 +103,9 @@ std::string report_text(const Robot& r, const Spec& s, const Bounds& b, const De
     << "), certified bound " << d.sd_bound << "\n";
   o << "  dt lambda = " << s.period_s * d.sd_bound << ", margin " << 2.0 - s.period_s * d.sd_bound
     << "; worst multiplier 1 - dt lambda = " << d.sd_multiplier << ", spectral radius " << d.sd_spectral_radius
-    << " -> " << (d.sd_ok ? "STABLE" : "UNSTABLE") << "\n\n";
+    << " -> " << (d.sd_ok ? "STABLE" : "UNSTABLE") << "\n";
+  o << "  guaranteed rate of the sampled observer (forward Euler, O(dt^2) terms of W bounded): "
+    << d.rate_sampled_data << " /s\n\n";
   o << "Fixed point (int32 Q<F>, margin " << s.fixed_point_margin << "x):\n";
   for (const auto& it : f.items) o << "  " << std::left << std::setw(44) << it.name << " <= " << it.bound << "\n";
   o << "  -> Q<" << f.frac_bits << ">: range +-" << f.range << ", resolution of tau_d^ 2^-" << f.frac_bits
@@ -139,7 +141,7 @@ std::string report_json(const Robot& r, const Spec& s, const Bounds& b, const De
                        {"lambda_max_bound", d.sd_bound}, {"limit_2_over_dt", d.sd_limit},
                        {"dt_lambda", s.period_s * d.sd_bound}, {"margin", 2.0 - s.period_s * d.sd_bound},
                        {"worst_multiplier", d.sd_multiplier}, {"spectral_radius", d.sd_spectral_radius},
-                       {"stable", d.sd_ok}};
+                       {"stable", d.sd_ok}, {"rate_sampled_data", d.rate_sampled_data}};
   json items = json::array();
   for (const auto& it : f.items) items.push_back({{"quantity", it.name}, {"bound", it.bound}});
   j["fixed_point"] = {{"items", items}, {"max_bound", f.max_bound}, {"margin", s.fixed_point_margin},
@@ -200,7 +202,8 @@ std::string generate_header(const Robot& r, const Spec& s, const Bounds& b, cons
         << ", " << g17(l.mass) << ", {" << g17(l.com[0]) << ", " << g17(l.com[1]) << ", " << g17(l.com[2])
         << "}, {" << g17(l.inertia[0]) << ", " << g17(l.inertia[1]) << ", " << g17(l.inertia[2]) << ", "
         << g17(l.inertia[3]) << ", " << g17(l.inertia[4]) << ", " << g17(l.inertia[5]) << "}, "
-        << g17(r.q_min(i)) << ", " << g17(r.q_max(i)) << ", " << g17(r.qd_max(i)) << "};\n";
+        << g17(r.q_min(i)) << ", " << g17(r.q_max(i)) << ", " << g17(r.qd_max(i)) << ", " << g17(l.armature)
+        << "};\n";
     }
     o << "  return d;\n}\n";
   }
@@ -210,11 +213,17 @@ std::string generate_header(const Robot& r, const Spec& s, const Bounds& b, cons
 
 int run(int argc, const char* const* argv, std::string& out, std::string& err) {
   const std::string usage =
-      "usage: nldo_design --robot ROBOT.json --spec SPEC.json [--method M] [--beta B] [--nu V] [--y Y]\n"
-      "                   [--period S] [--json FILE] [--header FILE] [--namespace NS] [--quiet]\n";
-  std::string robot_path, spec_path, json_path, header_path, ns, method;
+      "usage: nldo_design (--robot ROBOT.json | --urdf ARM.urdf --base LINK --tip LINK) --spec SPEC.json\n"
+      "                   [--method M] [--beta B] [--nu V] [--y Y]\n"
+      "                   [--period S] [--json FILE] [--header FILE] [--namespace NS] [--quiet]\n"
+      "                   [--verify [--verify-duration S] [--verify-substeps K]]\n"
+      "  --verify: closed-loop simulation of the design (plant RK4 at K substeps per sample, default 10)\n"
+      "            printing the measured convergence rate next to the designed one; exit 4 if the\n"
+      "            Lyapunov envelope is violated or the run leaves the design's boxes.\n";
+  std::string robot_path, spec_path, json_path, header_path, ns, method, urdf_path, base_link, tip_link;
   double beta = -1, nu = -1, y = -1, period = -1;
-  bool quiet = false;
+  bool quiet = false, verify = false;
+  VerifyOptions vopt;
   try {
     for (int i = 1; i < argc; ++i) {
       const std::string a = argv[i];
@@ -233,6 +242,9 @@ int run(int argc, const char* const* argv, std::string& out, std::string& err) {
         }
       };
       if (a == "--robot") robot_path = next();
+      else if (a == "--urdf") urdf_path = next();
+      else if (a == "--base") base_link = next();
+      else if (a == "--tip") tip_link = next();
       else if (a == "--spec") spec_path = next();
       else if (a == "--json") json_path = next();
       else if (a == "--header") header_path = next();
@@ -243,11 +255,28 @@ int run(int argc, const char* const* argv, std::string& out, std::string& err) {
       else if (a == "--y") y = number(next());
       else if (a == "--period") period = number(next());
       else if (a == "--quiet") quiet = true;
+      else if (a == "--verify") verify = true;
+      else if (a == "--verify-duration") vopt.duration_s = number(next());
+      else if (a == "--verify-substeps") vopt.substeps = static_cast<int>(number(next()));
       else if (a == "--help" || a == "-h") { out = usage; return 0; }
       else throw DesignError("unknown option " + a + "\n" + usage);
     }
-    if (robot_path.empty() || spec_path.empty()) throw DesignError("--robot and --spec are required\n" + usage);
-    const Robot robot = load_robot(robot_path);
+    if (!urdf_path.empty() && !robot_path.empty()) throw DesignError("give --robot or --urdf, not both\n" + usage);
+    if (!urdf_path.empty() && (base_link.empty() || tip_link.empty()))
+      throw DesignError("--urdf needs --base LINK and --tip LINK\n" + usage);
+    if ((robot_path.empty() && urdf_path.empty()) || spec_path.empty())
+      throw DesignError("--robot (or --urdf) and --spec are required\n" + usage);
+    Robot robot;
+    if (!urdf_path.empty()) {  // the same path as a robot file {"model": "urdf", ...}
+      const size_t slash = urdf_path.rfind('/');
+      std::string stem = urdf_path.substr(slash == std::string::npos ? 0 : slash + 1);
+      stem = stem.substr(0, stem.rfind('.'));
+      const json rj = {{"name", stem.empty() ? std::string("urdf") : stem}, {"model", "urdf"},
+                       {"urdf", urdf_path}, {"base", base_link}, {"tip", tip_link}};
+      robot = parse_robot(rj.dump(), urdf_path);
+    } else {
+      robot = load_robot(robot_path);
+    }
     std::ifstream sf(spec_path);
     if (!sf) throw DesignError(spec_path + ": cannot open");
     std::stringstream ss;
@@ -283,6 +312,14 @@ int run(int argc, const char* const* argv, std::string& out, std::string& err) {
          << " for Y = y I, or a shorter sample period)\n";
       err += os.str();
       return 3;
+    }
+    if (verify) {
+      const VerifyResult v = verify_in_simulation(models, robot, spec, b, d, vopt);
+      if (!quiet) out += "\n" + verify_text(spec, d, v);
+      if (!(v.envelope_excess <= 0.0) || !v.in_workspace || v.max_velocity_ratio > 1.0 || v.faults != 0) {
+        err += "nldo_design: verification FAILED (envelope, boxes or controller faults; see the report)\n";
+        return 4;
+      }
     }
     if (!header_path.empty()) {
       std::ofstream hf(header_path);

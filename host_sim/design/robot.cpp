@@ -133,6 +133,7 @@ nldo::model::ChainDescription<N> chain_description(const Robot& r) {
     o.position_min = r.q_min(i);
     o.position_max = r.q_max(i);
     o.velocity_max = r.qd_max(i);
+    o.armature = l.armature;
   }
   return d;
 }
@@ -155,6 +156,7 @@ void validate_chain(const Robot& r) {
     case nldo::model::ChainError::kInvertedPositionLimits: field += ".position_min/position_max"; break;
     case nldo::model::ChainError::kNonPositiveVelocityLimit: field += ".velocity_max"; break;
     case nldo::model::ChainError::kInvalidAxisSign: field += ".axis_sign"; break;
+    case nldo::model::ChainError::kNegativeArmature: field += ".armature"; break;
     default: break;
   }
   throw DesignError(r.name + ": " + field + ": " + nldo::model::to_string(e) + " (validate)");
@@ -216,12 +218,59 @@ std::string read_file(const std::string& path) {
   return ss.str();
 }
 
+std::string directory_of(const std::string& path) {
+  const size_t slash = path.rfind('/');
+  return slash == std::string::npos ? std::string() : path.substr(0, slash + 1);
+}
+
+// {"model": "urdf", "urdf": FILE, "base": LINK, "tip": LINK, ["gravity"], ["armature"]}.
+Robot urdf_robot(const Reader& rd, const json& j, const std::string& origin) {
+  std::string file = rd.str(j, "urdf", "");
+  if (!file.empty() && file[0] != '/') file = directory_of(origin) + file;
+  Eigen::Vector3d g(0.0, 0.0, -9.81);
+  if (j.contains("gravity")) g = rd.vec(j.at("gravity"), "gravity", 3);
+  if (g.norm() > 100.0) rd.fail("gravity", "|g| > 100 m/s^2: wrong units?");
+  Robot r = robot_from_urdf(read_file(file), file, rd.str(j, "base", ""), rd.str(j, "tip", ""), g);
+  if (j.contains("armature")) {
+    const VectorXd a = rd.vec(j.at("armature"), "armature", r.n);
+    for (int i = 0; i < r.n; ++i) {
+      if (a(i) < 0.0) rd.fail("armature[" + std::to_string(i) + "]", "must be >= 0 (reflected rotor inertia G^2 Jm)");
+      r.links[static_cast<size_t>(i)].armature = a(i);
+    }
+  }
+  return r;
+}
+
 double angle_scale(const Reader& rd, const json& j) {
   if (!j.contains("angle_unit")) return 1.0;
   const std::string u = rd.str(j, "angle_unit", "");
   if (u == "rad") return 1.0;
   if (u == "deg") return kPi / 180.0;
   rd.fail("angle_unit", "must be \"rad\" or \"deg\" (got \"" + u + "\")");
+}
+
+// Optional drive inertia of a link: either "armature" (G^2 Jm, already reflected to the joint)
+// or "motor_inertia" (Jm, kg m^2) with "gear_ratio" (G, joint/motor speed ratio; its sign is
+// the drive direction and does not matter here). Absent: 0.
+double parse_armature(const Reader& rd, const json& l, const std::string& p) {
+  const bool direct = l.contains("armature");
+  const bool motor = l.contains("motor_inertia") || l.contains("gear_ratio");
+  if (direct && motor) rd.fail(p + ".armature", "give either armature or motor_inertia + gear_ratio, not both");
+  double a = 0.0;
+  if (direct) {
+    a = rd.num(l, "armature", p);
+  } else if (motor) {
+    const double jm = rd.num(l, "motor_inertia", p);
+    const double g = rd.num(l, "gear_ratio", p);
+    if (jm < 0.0) rd.fail(p + ".motor_inertia", "must be >= 0");
+    if (jm > 1.0) rd.fail(p + ".motor_inertia", "> 1 kg m^2 for a rotor: wrong units (kg m^2)?");
+    if (std::abs(g) > 1e4) rd.fail(p + ".gear_ratio", "|G| > 1e4: not a gear ratio?");
+    a = g * g * jm;
+  }
+  const std::string field = p + (direct || !motor ? ".armature" : ".motor_inertia");
+  if (a < 0.0) rd.fail(field, "must be >= 0 (reflected rotor inertia)");
+  if (a > 1e4) rd.fail(field, "> 1e4 kg m^2: wrong units?");
+  return a;
 }
 
 }  // namespace
@@ -302,26 +351,40 @@ Robot parse_robot(const std::string& text, const std::string& origin) {
       const json& in = rd.at(l, "inertia", p);
       const char* keys[6] = {"xx", "yy", "zz", "xy", "xz", "yz"};
       for (int k = 0; k < 6; ++k) o.inertia[k] = rd.num(in, keys[k], p + ".inertia");
+      o.armature = parse_armature(rd, l, p);
       if (std::abs(o.a) > 10.0) rd.fail(p + ".a", "|a| > 10 m: wrong units (m)?");
       if (std::abs(o.d) > 10.0) rd.fail(p + ".d", "|d| > 10 m: wrong units (m)?");
       r.links.push_back(o);
     }
+  } else if (model == "urdf") {
+    const std::string name = r.name;
+    r = urdf_robot(rd, j, origin);
+    r.name = name;
   } else {
-    rd.fail("model", "must be \"scara\", \"phantom\" or \"chain\" (got \"" + model + "\")");
+    rd.fail("model", "must be \"scara\", \"phantom\", \"chain\" or \"urdf\" (got \"" + model + "\")");
   }
-  // Joint limits (all kinds).
-  const json& lim = rd.at(j, "limits", "");
-  r.q_min = rd.vec(rd.at(lim, "position_min", "limits"), "limits.position_min", r.n);
-  r.q_max = rd.vec(rd.at(lim, "position_max", "limits"), "limits.position_max", r.n);
-  r.qd_max = rd.vec(rd.at(lim, "velocity_max", "limits"), "limits.velocity_max", r.n);
-  r.tau_max = rd.vec(rd.at(lim, "torque_max", "limits"), "limits.torque_max", r.n);
+  // Joint limits (all kinds; a URDF robot has them from the URDF, the file may override each).
+  const bool from_urdf = model == "urdf";
+  const char* keys[4] = {"position_min", "position_max", "velocity_max", "torque_max"};
+  VectorXd* dest[4] = {&r.q_min, &r.q_max, &r.qd_max, &r.tau_max};
+  const json* lim = from_urdf ? (j.contains("limits") ? &j.at("limits") : nullptr) : &rd.at(j, "limits", "");
+  for (int k = 0; k < 4; ++k) {
+    if (lim == nullptr || (from_urdf && !lim->contains(keys[k]))) continue;
+    *dest[k] = rd.vec(rd.at(*lim, keys[k], "limits"), std::string("limits.") + keys[k], r.n);
+    if (k < 2)  // velocities are always rad/s (m/s): angle_unit is for angles only
+      for (int i = 0; i < r.n; ++i)
+        if (r.joint_types[static_cast<size_t>(i)] == "revolute") (*dest[k])(i) *= deg;
+  }
+  for (int k = 0; k < 4 && from_urdf; ++k)
+    for (int i = 0; i < r.n; ++i)
+      if (std::isnan((*dest[k])(i)))
+        rd.fail(std::string("limits.") + keys[k] + "[" + std::to_string(i) + "]",
+                "joint '" + r.joint_names[static_cast<size_t>(i)] + "' has no " +
+                    (k < 2 ? "position limits in the URDF (continuous joint?)" : k == 2 ? "velocity limit in the URDF" : "effort limit in the URDF") +
+                    ": give limits." + keys[k] + " in the robot file");
   for (int i = 0; i < r.n; ++i) {
     const std::string idx = "[" + std::to_string(i) + "]";
     const bool rev = r.joint_types[static_cast<size_t>(i)] == "revolute";
-    if (rev) {
-      r.q_min(i) *= deg;
-      r.q_max(i) *= deg;  // velocities are always rad/s (m/s): angle_unit is for angles only
-    }
     if (!(r.q_min(i) < r.q_max(i)))
       rd.fail("limits.position_min" + idx, "empty workspace: position_min >= position_max");
     if (rev && (r.q_max(i) - r.q_min(i) > 4.0 * kPi + 1e-9))

@@ -2,11 +2,11 @@
 if(NOT TARGET nldo_design_lib)
   return()
 endif()
-add_executable(test_design test_design.cpp)
+add_executable(test_design test_design.cpp test_design_sim.cpp)
 target_link_libraries(test_design PRIVATE nldo_design_lib GTest::gtest GTest::gtest_main)
 target_compile_definitions(test_design PRIVATE
   NLDO_DESIGN_ROBOTS="${NLDO_DESIGN_ROBOTS}" NLDO_DESIGN_SPECS="${NLDO_DESIGN_SPECS}"
-  NLDO_DESIGN_EXE="$<TARGET_FILE:nldo_design>")
+  NLDO_DESIGN_EXE="$<TARGET_FILE:nldo_design>" NLDO_DESIGN_TEST_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 add_dependencies(test_design nldo_design)
 gtest_discover_tests(test_design DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 

@@ -154,7 +154,7 @@ TEST(DesignLmi, SampledLmiIsNoLargerThan58AndVerifies29) {
 
 TEST(DesignInputs, PumaFileHasTheNumbersOfPuma560Hpp) {
   const Robot r = load_robot(kRobots + "/puma560.json");
-  const auto ref = nldo::model::puma560_description();
+  const auto ref = nldo::model::puma560_with_drives_description();
   ASSERT_EQ(r.n, 6);
   for (int i = 0; i < 6; ++i) {
     const auto& l = ref.links[i];
@@ -172,6 +172,8 @@ TEST(DesignInputs, PumaFileHasTheNumbersOfPuma560Hpp) {
     EXPECT_NEAR(r.q_min(i), l.position_min, 1e-13);
     EXPECT_NEAR(r.q_max(i), l.position_max, 1e-13);
     EXPECT_EQ(r.qd_max(i), l.velocity_max);
+    EXPECT_EQ(j.armature, l.armature);  // G^2 Jm evaluated in the same order: bit-identical
+    EXPECT_GT(j.armature, 0.18);
   }
 }
 

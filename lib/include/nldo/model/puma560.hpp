@@ -4,9 +4,14 @@
 //   of the PUMA 560 Arm", Proc. IEEE ICRA 1986, pp. 510-518,
 // exactly as tabulated in P. Corke's Robotics Toolbox for MATLAB, mdl_puma560akb.m (RTB 10):
 // alpha_{i-1}, a_{i-1}, d_i, link masses, COM r_i in frame i and inertia about the COM in
-// frame i. theta_i = q_i, all axis signs +1 (AKB's joint directions). Link-side dynamics only:
-// the toolbox's motor inertias Jm and gear ratios G (armature G^2 Jm) are not part of this
-// rigid-body model.
+// frame i. theta_i = q_i, all axis signs +1 (AKB's joint directions). puma560_description() is
+// link-side dynamics only; puma560_with_drives_description() adds the drives' reflected rotor
+// inertia G^2 Jm to M_ii with Jm and G of the same file (mdl_puma560akb.m):
+//   Jm = [291, 409, 299, 35, 35, 35] 1e-6 kg m^2,
+//   G  = [-62.6111, 107.815, -53.7063, 76.0364, 71.923, 76.686],
+// i.e. armature [1.141, 4.754, 0.862, 0.202, 0.181, 0.206] kg m^2. (RTB's standard-DH
+// mdl_puma560.m has Jm = [200, 200, 200, 33, 33, 33] 1e-6 with the same G; AKB's set is used
+// here because the link parameters are AKB's.)
 //
 // Notes on values that are not AKB's:
 // - Link 1: AKB give only Izz1 = 0.35 kg m^2 (RTB sets m1 = 0). Link 1 turns about the fixed
@@ -66,5 +71,17 @@ constexpr ChainDescription<6> puma560_description() {
 
 static_assert(validate(puma560_description()) == ChainError::kNone,
               "the PUMA 560 fixture must be a valid chain");
+
+constexpr ChainDescription<6> puma560_with_drives_description() {
+  ChainDescription<6> d = puma560_description();
+  const double motor_inertia[6] = {291e-6, 409e-6, 299e-6, 35e-6, 35e-6, 35e-6};  // Jm, kg m^2
+  const double gear_ratio[6] = {-62.6111, 107.815, -53.7063, 76.0364, 71.923, 76.686};
+  for (int i = 0; i < 6; ++i)
+    d.links[i].armature = gear_ratio[i] * gear_ratio[i] * motor_inertia[i];
+  return d;
+}
+
+static_assert(validate(puma560_with_drives_description()) == ChainError::kNone,
+              "the PUMA 560 fixture with drives must be a valid chain");
 
 }  // namespace nldo::model

@@ -12,6 +12,10 @@
 //     prismatic: d_i     = d     + s_i q_i   (link i slides by q_i along s_i z_i)
 // and the generalised force tau_i is the moment / force along s_i z_i.
 // Mass, centre of mass and inertia (about the COM) of link i are expressed in frame i.
+// Armature (optional, default 0): the reflected rotor inertia G^2 Jm of the drive of joint i
+// (kg m^2, or kg for a prismatic joint), added to M_ii and to tau_i = ... + armature qdd_i.
+// This is the usual lumped drive model (Corke's toolbox, Armstrong et al. 1986): the rotor's
+// gyroscopic coupling with the link motion is neglected (it is O(1/G) of the term kept).
 //
 // Numerics: everything is in link frames as 3-vectors; rotations are applied as the two planar
 // rotations Rot_x(alpha) Rot_z(theta) (8 mul + 4 add per vector; 4 mul + 2 add when alpha is
@@ -54,6 +58,8 @@ struct LinkDescription {
   double position_min = 0.0;        // rad or m, < position_max
   double position_max = 0.0;
   double velocity_max = 0.0;        // |qd| limit, rad/s or m/s, > 0
+  double armature = 0.0;            // G^2 Jm, kg m^2 (kg if prismatic), >= 0; last so that
+                                    // existing aggregate initialisers keep their meaning
 };
 
 template <int N>
@@ -76,6 +82,7 @@ enum class ChainError : std::uint8_t {
   kInertiaTriangleInequality,   // principal moments violate I_a <= I_b + I_c (not a rigid body)
   kInvertedPositionLimits,      // position_min >= position_max
   kNonPositiveVelocityLimit,    // velocity_max <= 0
+  kNegativeArmature,            // armature < 0
 };
 
 constexpr const char* to_string(ChainError error) {
@@ -89,6 +96,7 @@ constexpr const char* to_string(ChainError error) {
     case ChainError::kInertiaTriangleInequality: return "inertia violates the triangle inequality";
     case ChainError::kInvertedPositionLimits: return "position limits: min >= max";
     case ChainError::kNonPositiveVelocityLimit: return "non-positive velocity limit";
+    case ChainError::kNegativeArmature: return "negative armature (reflected rotor inertia)";
   }
   return "unknown";
 }
@@ -102,7 +110,7 @@ constexpr bool all_finite(const LinkDescription& l) {
   const double v[] = {l.alpha,  l.a,     l.theta,   l.d,          l.axis_sign,
                       l.mass,   l.com.x, l.com.y,   l.com.z,      l.inertia.xx,
                       l.inertia.yy, l.inertia.zz, l.inertia.xy, l.inertia.xz, l.inertia.yz,
-                      l.position_min, l.position_max, l.velocity_max};
+                      l.position_min, l.position_max, l.velocity_max, l.armature};
   for (double x : v)
     if (!finite(x)) return false;
   return true;
@@ -164,6 +172,8 @@ constexpr ChainError validate(const ChainDescription<N>& desc, int* bad_link = n
       e = ChainError::kInvertedPositionLimits;
     } else if (!(l.velocity_max > 0.0)) {
       e = ChainError::kNonPositiveVelocityLimit;
+    } else if (l.armature < 0.0) {
+      e = ChainError::kNegativeArmature;
     }
     if (e != ChainError::kNone) {
       if (bad_link != nullptr) *bad_link = i;
@@ -359,6 +369,8 @@ class SerialChain {
       q_min_(i) = from_double<Scalar>(l.position_min);
       q_max_(i) = from_double<Scalar>(l.position_max);
       qd_max_(i) = from_double<Scalar>(l.velocity_max);
+      j.has_armature = l.armature != 0.0;
+      j.armature = from_double<Scalar>(l.armature);
     }
     // RNEA trick: the base accelerates upwards at -g instead of applying weights to links.
     base_acc_ = V3{from_double<Scalar>(-desc.gravity.x), from_double<Scalar>(-desc.gravity.y),
@@ -431,6 +443,8 @@ class SerialChain {
         n = V3{jj.sign * h.y, -(jj.sign * h.x), Scalar(0)};
       }
       M(j, j) = jj.sign * (jj.type == JointType::kRevolute ? n.z : f.z);
+      // Skipped when zero: results without armature stay bit-identical, no extra add.
+      if (jj.has_armature) M(j, j) = M(j, j) + jj.armature;
       for (int i = j - 1; i >= 0; --i) {
         const Joint& ji = joints_[i];
         const V3 fp = to_parent(d, i + 1, f);
@@ -542,6 +556,8 @@ class SerialChain {
     Scalar mass{};
     V3 h{};                   // first moment m c, frame i
     Sym3 inertia{};           // about the frame origin, frame i
+    bool has_armature = false;
+    Scalar armature{};        // G^2 Jm, added to M_ii
   };
 
   // Rot_x(alpha) u and Rot_x(alpha)^T u.
@@ -678,6 +694,9 @@ class SerialChain {
     for (int i = N - 1;; --i) {
       const Joint& j = joints_[i];
       tau(i) = j.sign * (j.type == JointType::kRevolute ? n.z : f.z);
+      if constexpr (kAcceleration) {
+        if (j.has_armature) tau(i) = tau(i) + j.armature * (*qdd)(i);
+      }
       if (i == 0) break;
       const V3 fp = to_parent(d, i, f);
       n = d.moment[i - 1] + to_parent(d, i, n) + cross(d.origin[i], fp);
