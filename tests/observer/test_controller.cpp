@@ -77,7 +77,7 @@ TEST(JointController, ObserverSeesTheLimitedTorque) {
   const model::Scara<double> scara;
   Controller ctl(scara);
   ASSERT_EQ(ctl.configure(config(control::Compensation::kSharedModel)), observer::ConfigError::kNone);
-  observer::DisturbanceObserver<double, 4> shadow;
+  Controller::Observer shadow;  // the same type (and inertia solver) as the controller's own
   observer::ObserverConfig<4> oc;
   oc.y = observer::scalar_gain<4>(95.8);
   ASSERT_EQ(shadow.configure(oc), observer::ConfigError::kNone);

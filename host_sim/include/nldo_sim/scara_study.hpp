@@ -610,11 +610,15 @@ ReplayAgreement replay_against_log(const StudyOptions& o, const std::vector<Samp
   control::ComputedTorqueGains<Scalar, 4> gains;
   gains.kp = Vec<double, 4>::Constant(2.0).template cast<Scalar>();
   gains.kv = Vec<double, 4>::Constant(1.5).template cast<Scalar>();
-  observer::DisturbanceObserver<Scalar, 4> obs;
+  // Each case's observer with the inertia solver its controller uses (the SCARA's closed form
+  // for the shared model, the generic LDL^T for Liu & Peng's constant diagonal inertia).
+  observer::DisturbanceObserver<Scalar, 4, inertia_solver_t<model::Scara<Scalar>>> obs_shared;
+  observer::DisturbanceObserver<Scalar, 4, inertia_solver_t<LpModel>> obs_lp;
+  const bool liu_peng = o.study_case == StudyCase::kLiuPeng;
   observer::ObserverConfig<4> oc;
   oc.y = observer::scalar_gain<4>(o.y);
   oc.period_s = o.period_s;
-  if (obs.configure(oc) != observer::ConfigError::kNone) {
+  if (obs_shared.configure(oc) != observer::ConfigError::kNone || obs_lp.configure(oc) != observer::ConfigError::kNone) {
     res.ok = false;
     res.message = "observer configuration rejected";
     return res;
@@ -639,7 +643,7 @@ ReplayAgreement replay_against_log(const StudyOptions& o, const std::vector<Samp
     rs.qd = ref.qd.template cast<Scalar>();
     rs.qdd = ref.qdd.template cast<Scalar>();
     model::compute_terms(m, d, q, qd, terms);
-    const VS tau_hat = compensate ? VS(obs.estimate(qd)) : VS(VS::Zero());
+    const VS tau_hat = !compensate ? VS(VS::Zero()) : liu_peng ? VS(obs_lp.estimate(qd)) : VS(obs_shared.estimate(qd));
     const VS u = control::computed_torque(terms, gains, rs, q, qd) - tau_hat;
     const Vec<double, 4> tau_hat_d = tau_hat.template cast<double>(), u_d = u.template cast<double>();
     res.max_tau_hat_diff = res.max_tau_hat_diff.cwiseMax((tau_hat_d - tau_log).cwiseAbs());
@@ -648,12 +652,13 @@ ReplayAgreement replay_against_log(const StudyOptions& o, const std::vector<Samp
     res.max_abs_tau_hat = res.max_abs_tau_hat.cwiseMax(tau_log.cwiseAbs());
     ++res.samples;
     if (compensate) {
-      const model::DynamicsTerms<Scalar, 4>* ot = &terms;
-      if (o.study_case == StudyCase::kLiuPeng) {
+      StepError e = StepError::kNone;
+      if (liu_peng) {
         model::compute_terms(lp, dlp, q, qd, terms_lp);
-        ot = &terms_lp;
+        e = obs_lp.update(terms_lp, qd, u_applied);
+      } else {
+        e = obs_shared.update(terms, qd, u_applied);
       }
-      const StepError e = obs.update(*ot, qd, u_applied);
       if (e != StepError::kNone) {
         res.ok = false;
         res.message = detail::format_time((std::string("observer update failed (") + to_string(e) + ")").c_str(), row.t);

@@ -16,6 +16,7 @@
 
 #include "nldo/control/computed_torque.hpp"
 #include "nldo/control/torque_limiter.hpp"
+#include "nldo/core/inertia_solver.hpp"
 #include "nldo/core/input_bounds.hpp"
 #include "nldo/core/status.hpp"
 #include "nldo/model/dynamics_terms.hpp"
@@ -50,7 +51,9 @@ class JointController {
   static constexpr int kDof = ControlModel::kDof;
   static_assert(ObserverModel::kDof == kDof, "observer and controller models must agree on N");
   using Vector = Vec<Scalar, kDof>;
-  using Observer = observer::DisturbanceObserver<Scalar, kDof>;
+  // The observer solves with the observer model's own inertia solver if it has one (the
+  // SCARA's closed form: core/inertia_solver.hpp), else the generic LDL^T.
+  using Observer = observer::DisturbanceObserver<Scalar, kDof, inertia_solver_t<ObserverModel>>;
 
   struct Config {
     ComputedTorqueGains<Scalar, kDof> gains{};

@@ -68,7 +68,7 @@ constexpr const char* to_string(ConfigError e) {
   return "unknown";
 }
 
-template <class Scalar, int N>
+template <class Scalar, int N, class InertiaSolver = Ldlt<Scalar, N>>
 class DisturbanceObserver {
  public:
   using Vector = Vec<Scalar, N>;
@@ -90,6 +90,7 @@ class DisturbanceObserver {
     if (!(scale > 0.0) || !(det * det > 1e-24 * scale * scale)) return ConfigError::kSingularGain;
     y_ = config.y.template cast<Scalar>();
     dt_y_ = (config.period_s * config.y).template cast<Scalar>();
+    y_diagonal_ = config.y.isDiagonal(0.0);
     kind_ = kind;
     bounds_ = bounds;
     reset();
@@ -107,7 +108,7 @@ class DisturbanceObserver {
   Vector estimate(const Vector& qd) const {
     if (!initialized_) return Vector::Zero();
     if (kind_ == ObserverKind::kBasic) return z_;
-    return z_ + y_ * qd;
+    return z_ + times(y_, qd);
   }
 
   // One sample: advances the state from k to k+1 using the terms at sample k, the velocity
@@ -127,8 +128,9 @@ class DisturbanceObserver {
     const std::uint32_t events_before = ArithmeticEvents<Scalar>::count();
 
     // tau_d^ at sample k; the modified observer starts from tau_d^(0) = 0.
-    Vector z = initialized_ ? z_ : Vector((kind_ == ObserverKind::kBasic) ? Vector::Zero() : Vector(-(y_ * qd)));
-    const Vector tau_hat = (kind_ == ObserverKind::kBasic) ? z : Vector(z + y_ * qd);
+    const Vector y_qd = times(y_, qd);
+    Vector z = initialized_ ? z_ : Vector((kind_ == ObserverKind::kBasic) ? Vector::Zero() : Vector(-y_qd));
+    const Vector tau_hat = (kind_ == ObserverKind::kBasic) ? z : Vector(z + y_qd);
 
     if (!ldlt_.factor(terms.mass)) {
       ++counters_.singular_inertia;
@@ -138,7 +140,7 @@ class DisturbanceObserver {
     ldlt_.solve(w, w);                                   // M^-1 (N^ - tau - tau_d^)
     // (qdd_measured was checked at the top for kBasic; repeated so GCC 12 -O3 sees it too.)
     if (kind_ == ObserverKind::kBasic && qdd_measured != nullptr) w += *qdd_measured;
-    z += dt_y_ * w;
+    z += times(dt_y_, w);
 
     if (ArithmeticEvents<Scalar>::count() != events_before) {
       ++counters_.saturated_steps;
@@ -178,13 +180,22 @@ class DisturbanceObserver {
   const Vector& state() const { return z_; }
 
  private:
+  // Y v, with a diagonal Y (the common y I) as N products instead of N^2: the same value (the
+  // off-diagonal products are exact zeros), a quarter of the work on a Cortex-M.
+  Vector times(const Matrix& m, const Vector& v) const {
+    if (y_diagonal_) return m.diagonal().cwiseProduct(v);
+    return m * v;
+  }
+
   Matrix y_ = Matrix::Identity();
   Matrix dt_y_ = Matrix::Zero();
   ObserverKind kind_ = ObserverKind::kModified;
   InputBounds<Scalar, N> bounds_{};
   Vector z_;
   bool initialized_ = false;
-  Ldlt<Scalar, N> ldlt_{};
+  // M^ solver: the generic LDL^T, or a model's closed form (core/inertia_solver.hpp).
+  InertiaSolver ldlt_{};
+  bool y_diagonal_ = false;
   Terms terms_{};
   ObserverCounters counters_{};
 };
