@@ -38,6 +38,13 @@ if(NLDO_BUILD_HOST)
   add_subdirectory(firmware)
 endif()
 
+# The bare-metal firmware images when the root project itself is configured for a Cortex-M
+# (the cortex-m3 / cortex-m4f presets). Not when nldo is a subproject (the firmware's own
+# stand-alone configure adds the root as one).
+if(CMAKE_SYSTEM_NAME STREQUAL "Generic" AND PROJECT_IS_TOP_LEVEL)
+  add_subdirectory(firmware/cortex_m)
+endif()
+
 if(NLDO_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -5,6 +5,9 @@ foreach(part hal firmware)
   add_test(NAME lint.${part}_is_freestanding
     COMMAND ${CMAKE_COMMAND} -DDIR=${PROJECT_SOURCE_DIR}/${part}/include -P ${CMAKE_CURRENT_SOURCE_DIR}/check_freestanding.cmake)
 endforeach()
+# The bare-metal application (startup, board, replay backend, control step): the same rules.
+add_test(NAME lint.firmware_cortex_m_is_freestanding
+  COMMAND ${CMAKE_COMMAND} -DDIR=${PROJECT_SOURCE_DIR}/firmware/cortex_m -P ${CMAKE_CURRENT_SOURCE_DIR}/check_freestanding.cmake)
 # Teeth: the same check must fail on a planted violation.
 add_test(NAME lint.negative_control_is_caught
   COMMAND ${CMAKE_COMMAND} -DDIR=${CMAKE_CURRENT_SOURCE_DIR}/bad_fixture -P ${CMAKE_CURRENT_SOURCE_DIR}/check_freestanding.cmake)
