@@ -7,7 +7,7 @@
 #include "nldo_fw/linux/app_config.hpp"
 #include "nldo_fw/linux/cli_options.hpp"
 #include "nldo_fw/linux/joint_controller_app.hpp"
-#include "nldo_fw/linux/scara_sim_plant.hpp"
+#include "nldo_sim/scara_study.hpp"  // sim::ScaraPlant
 #include "nldo_hal/sim_backend.hpp"
 #include "nldo_sim/pick_and_place.hpp"
 
@@ -32,11 +32,11 @@ int main(int argc, char** argv) {
   const nldo::model::Scara<double> model;  // Table 2: plant and controller model are the same
   const nldo::sim::FrictionModel<4> friction =
       config.sim.friction ? nldo::sim::scara_friction_table2() : nldo::sim::FrictionModel<4>{};
-  app::ScaraSimPlant plant(model, friction, config.sim.payload_n, config.sim.substeps);
+  nldo::sim::ScaraPlant plant(model, friction, config.sim.payload_n, config.sim.substeps);
   nldo::hal::SimBackendConfig bc;
   bc.period_s = static_cast<double>(config.period_us) * 1e-6;
   bc.homed = config.sim.homed;
-  nldo::hal::SimBackend<app::ScaraSimPlant, double> backend(plant, bc);
+  nldo::hal::SimBackend<nldo::sim::ScaraPlant, double> backend(plant, bc);
 
   const V4 theta_final = (V4() << nldo::sim::kStudyPi / 5, nldo::sim::kStudyPi / 8, 0.01, nldo::sim::kStudyPi / 6).finished();
   const double dt = bc.period_s, trajectory_s = config.sim.trajectory_s;

@@ -27,7 +27,7 @@
 #include "nldo_fw/linux/joint_controller_app.hpp"
 #include "nldo_fw/linux/latency_histogram.hpp"
 #include "nldo_fw/linux/realtime.hpp"
-#include "nldo_fw/linux/scara_sim_plant.hpp"
+#include "nldo_sim/scara_study.hpp"  // sim::ScaraPlant
 #include "nldo_fw/linux/stop_signal.hpp"
 #include "nldo_fw/linux/telemetry_writer.hpp"
 #include "nldo_hal/sim_backend.hpp"
@@ -366,7 +366,7 @@ struct RecordingBackend {
   int n = 0;
 };
 
-using Sim = hal::SimBackend<app::ScaraSimPlant, double>;
+using Sim = hal::SimBackend<sim::ScaraPlant, double>;
 using Ctl = control::JointController<model::Scara<double>>;
 const V4 kFinal = (V4() << sim::kStudyPi / 5, sim::kStudyPi / 8, 0.01, sim::kStudyPi / 6).finished();
 
@@ -374,7 +374,7 @@ const V4 kFinal = (V4() << sim::kStudyPi / 5, sim::kStudyPi / 8, 0.01, sim::kStu
 template <class Backend>
 struct Rig {
   model::Scara<double> model;
-  app::ScaraSimPlant plant{model, sim::scara_friction_table2(), 2.0, 10};
+  sim::ScaraPlant plant{model, sim::scara_friction_table2(), 2.0, 10};
   Sim sim{plant};
   Backend backend;
   Ctl ctl{model};

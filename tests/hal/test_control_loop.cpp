@@ -29,25 +29,7 @@ using V4 = Vec<double, 4>;
 using fw::LoopError;
 using fw::LoopState;
 
-// host_sim's StickSlipPlant behind the SimBackend plant interface: the study's substeps and
-// payload torque (the same lambda body as sim::detail::run_loop).
-struct ScaraPlant {
-  static constexpr int kDof = 4;
-  using Plant = sim::StickSlipPlant<model::Scara<double>>;
-
-  ScaraPlant(const model::Scara<double>& m, const sim::FrictionModel<4>& f, double payload_n, int n_substeps)
-      : model(m), plant(m, f), wrench(sim::scara_payload_wrench(payload_n)), substeps(n_substeps) {}
-
-  const Plant::State& state() const { return plant.state(); }
-  void advance(const V4& tau, double period_s) {
-    plant.advance(tau, period_s, substeps, [&](const V4& q) { return sim::payload_torque(model, q, wrench); });
-  }
-
-  const model::Scara<double>& model;
-  Plant plant;
-  V4 wrench;
-  int substeps;
-};
+using sim::ScaraPlant;  // host_sim's StickSlipPlant behind the SimBackend plant interface
 
 struct NotABackend {  // no write(): must fail the concept
   using Scalar = double;

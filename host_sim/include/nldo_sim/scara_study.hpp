@@ -168,6 +168,38 @@ struct StudyResult {
 };
 
 
+// The SCARA of section 5 behind the SimBackend plant interface (nldo_hal/sim_backend.hpp):
+// StickSlipPlant (RK4, stick-slip friction (63)) with `substeps` per period and the payload
+// (64). The plant of the study, of the Linux application's simulation build and of the loop
+// tests. It remembers, for the interval it last advanced, the true disturbance
+// tau_d = friction + J^T F at the interval's start (what the study's log and Table 4 compare
+// tau_d^ with).
+class ScaraPlant {
+ public:
+  static constexpr int kDof = 4;
+  using V4 = Vec<double, 4>;
+  using Plant = StickSlipPlant<model::Scara<double>>;
+
+  ScaraPlant(const model::Scara<double>& m, const FrictionModel<4>& f, double payload_n, int substeps)
+      : model_(m), plant_(m, f), wrench_(scara_payload_wrench(payload_n)), substeps_(substeps) {}
+
+  const Plant::State& state() const { return plant_.state(); }
+  void advance(const V4& tau, double period_s) {
+    const V4 payload = payload_torque(model_, plant_.state().q, wrench_);
+    plant_.advance(tau, period_s, substeps_, [&](const V4& q) { return payload_torque(model_, q, wrench_); });
+    last_disturbance_ = plant_.interval_start_friction() + payload;
+  }
+  const V4& last_interval_disturbance() const { return last_disturbance_; }
+  const Plant::Stats& stats() const { return plant_.stats(); }
+
+ private:
+  const model::Scara<double>& model_;
+  Plant plant_;
+  V4 wrench_;
+  int substeps_;
+  V4 last_disturbance_ = V4::Zero();
+};
+
 namespace detail {
 
 // Box-Muller on mt19937_64 (both fully specified), unlike std::normal_distribution whose
@@ -209,36 +241,6 @@ inline std::string format_time(const char* what, double t) {
   std::snprintf(buf, sizeof buf, "%s at t = %.3f s", what, t);
   return buf;
 }
-
-// The study's plant behind the SimBackend plant interface (nldo_hal/sim_backend.hpp):
-// StickSlipPlant with the study's substeps and payload (64). It remembers, for the interval it
-// last advanced, the true disturbance tau_d = friction + J^T F at the interval's start (what the
-// log and Table 4 compare tau_d^ with).
-class StudyPlant {
- public:
-  static constexpr int kDof = 4;
-  using V4 = Vec<double, 4>;
-  using Plant = StickSlipPlant<model::Scara<double>>;
-
-  StudyPlant(const model::Scara<double>& m, const FrictionModel<4>& f, double payload_n, int substeps)
-      : model_(m), plant_(m, f), wrench_(scara_payload_wrench(payload_n)), substeps_(substeps) {}
-
-  const Plant::State& state() const { return plant_.state(); }
-  void advance(const V4& tau, double period_s) {
-    const V4 payload = payload_torque(model_, plant_.state().q, wrench_);
-    plant_.advance(tau, period_s, substeps_, [&](const V4& q) { return payload_torque(model_, q, wrench_); });
-    last_disturbance_ = plant_.interval_start_friction() + payload;
-  }
-  const V4& last_interval_disturbance() const { return last_disturbance_; }
-  const Plant::Stats& stats() const { return plant_.stats(); }
-
- private:
-  const model::Scara<double>& model_;
-  Plant plant_;
-  V4 wrench_;
-  int substeps_;
-  V4 last_disturbance_ = V4::Zero();
-};
 
 // The study's sensor: seeded Gaussian noise on q (then qd), then encoder quantisation of q (the
 // prismatic joint on a screw of `prismatic_lead_m` per revolution). Keeps what it delivered last
@@ -284,12 +286,12 @@ StudyResult run_loop(Controller& ctl, const typename Controller::Config& cfg, co
                      const StudyOptions& o) {
   using V4 = Vec<double, 4>;
   using S = typename Controller::Scalar;
-  using Backend = hal::SimBackend<StudyPlant, S, StudyMeasurement>;
+  using Backend = hal::SimBackend<ScaraPlant, S, StudyMeasurement>;
   using Loop = fw::ControlLoop<Backend, Controller, 16>;
   StudyResult res;
   res.study_case = o.study_case;
   res.scalar = scalar_kind<S>();
-  StudyPlant plant(plant_model, o.friction ? scara_friction_table2() : FrictionModel<4>{}, o.payload_n, o.substeps);
+  ScaraPlant plant(plant_model, o.friction ? scara_friction_table2() : FrictionModel<4>{}, o.payload_n, o.substeps);
   hal::SimBackendConfig backend_config;
   backend_config.period_s = o.period_s;
   Backend backend(plant, backend_config, StudyMeasurement(o));
