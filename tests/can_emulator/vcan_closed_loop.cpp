@@ -15,8 +15,12 @@
 // CST delay (see test_can_closed_loop.cpp); emulation jitter then shows only as late cycles,
 // which the controller holds (counted) instead of stepping on an old sample.
 #include <pthread.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 #include <time.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdint>
@@ -29,6 +33,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "nldo_hal/can/can_backend.hpp"
 #include "nldo_hal/can/monotonic_clock.hpp"
@@ -87,6 +92,16 @@ int run_vm(const char* iface, const std::string& outdir, long period_us, double 
   std::atomic<bool> stop{false};
   emu->power_on();
   emu->poll(clock.now_us());
+  // Where the time goes (written to result.txt): wall time inside poll() and inside the plant
+  // step (the drive thread runs SCHED_FIFO above the controller, so on one vCPU nothing
+  // preempts it: wall = its CPU time), and each thread's CPU time and context switches.
+  std::uint64_t poll_us = 0, plant_us = 0, polls = 0;
+  rusage drive_ru{};
+  auto timed_coupling = [&](Emu& e) {
+    const std::uint64_t t0 = clock.now_us();
+    coupling(e);
+    plant_us += clock.now_us() - t0;
+  };
   std::thread drives([&] {
     // The drives answer at once, like drive firmware: a real-time priority above the
     // controller's, so on the VM's single CPU a SYNC wakes this thread before the controller
@@ -95,9 +110,13 @@ int run_vm(const char* iface, const std::string& outdir, long period_us, double 
     sp.sched_priority = 50;
     pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
     while (!stop.load(std::memory_order_relaxed)) {
-      emu->poll(clock.now_us(), coupling);
+      const std::uint64_t t0 = clock.now_us();
+      emu->poll(t0, timed_coupling);
+      poll_us += clock.now_us() - t0;
+      ++polls;
       drive_side->wait_readable(2000);
     }
+    getrusage(RUSAGE_THREAD, &drive_ru);
   });
 
   // The controller.
@@ -183,6 +202,12 @@ int run_vm(const char* iface, const std::string& outdir, long period_us, double 
   while (clock.now_us() < end_wait) master_side->wait_readable(1000);
   stop = true;
   drives.join();
+  rusage main_ru{};
+  getrusage(RUSAGE_THREAD, &main_ru);
+  const auto cpu_us = [](const rusage& u) {
+    return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) * 1e6 + static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+  };
+  const auto sys_us = [](const rusage& u) { return static_cast<double>(u.ru_stime.tv_sec) * 1e6 + static_cast<double>(u.ru_stime.tv_usec); };
 
   const hal::can::CanCounters& cc = backend->can_counters();
   const V4 rms = running > 0 ? V4((sum / static_cast<double>(running)).cwiseSqrt()) : V4::Zero();
@@ -201,17 +226,109 @@ int run_vm(const char* iface, const std::string& outdir, long period_us, double 
       << "master_kernel_drops " << master_side->rx_dropped() << "\ndrive_kernel_drops " << drive_side->rx_dropped() << "\n"
       << "emu_periods " << emu->periods() << "\nemu_rx_malformed " << emu->bus_counters(0).rx_malformed << "\n"
       << "emu_tx_dropped " << emu->bus_counters(0).tx_dropped << "\n";
-  std::uint32_t tpdos = 0;
-  for (int i = 0; i < 4; ++i) tpdos += emu->counters(i).tpdos_sent;
-  out << "emu_tpdos " << tpdos << "\n";
+  std::uint32_t tpdos = 0, beats_sent = 0, beats_missed = 0;
+  for (int i = 0; i < 4; ++i) {
+    tpdos += emu->counters(i).tpdos_sent;
+    beats_sent += emu->counters(i).heartbeats_sent;
+    beats_missed += emu->counters(i).heartbeats_missed;
+  }
+  const double kd = k > 0 ? static_cast<double>(k) : 1.0;
+  out << "cost_main_cpu_us_per_cycle " << cpu_us(main_ru) / kd << "\ncost_main_sys_us_per_cycle " << sys_us(main_ru) / kd << "\n"
+      << "cost_drive_cpu_us_per_cycle " << cpu_us(drive_ru) / kd << "\ncost_drive_sys_us_per_cycle " << sys_us(drive_ru) / kd << "\n"
+      << "cost_poll_us_per_cycle " << static_cast<double>(poll_us) / kd << "\ncost_plant_us_per_cycle " << static_cast<double>(plant_us) / kd << "\n"
+      << "polls_per_cycle " << static_cast<double>(polls) / kd << "\n"
+      << "main_ctx_switches " << main_ru.ru_nvcsw << " " << main_ru.ru_nivcsw << "\ndrive_ctx_switches " << drive_ru.ru_nvcsw << " "
+      << drive_ru.ru_nivcsw << "\n";
+  out << "emu_tpdos " << tpdos << "\nemu_heartbeats " << beats_sent << "\nemu_heartbeats_missed " << beats_missed << "\n";
   out.close();
   std::printf("vcan closed loop: %ld cycles (%ld held), %.3f s, average period %.1f us, %ld late wake-ups (max %.0f us)\n", k,
               held, run_s, k > 1 ? run_s * 1e6 / static_cast<double>(k - 1) : 0.0, late_wakeups, max_late_us);
   std::printf("  master rx %u tx %u, TPDOs %u, missed %u; emulator TPDOs %u; RMS %.4e %.4e %.4e %.4e\n", cc.rx_frames, cc.tx_frames,
               cc.tpdos, cc.missed_tpdo_cycles, tpdos, rms(0), rms(1), rms(2), rms(3));
+  std::printf("  CPU per cycle: controller thread %.0f us (%.0f sys), drive thread %.0f us (%.0f sys; poll %.0f, plant %.0f), %.2f polls per cycle\n",
+              cpu_us(main_ru) / kd, sys_us(main_ru) / kd, cpu_us(drive_ru) / kd, sys_us(drive_ru) / kd, static_cast<double>(poll_us) / kd,
+              static_cast<double>(plant_us) / kd, static_cast<double>(polls) / kd);
   if (faulted) {
     std::printf("fault: %s\n", why.c_str());
     return fail("the loop faulted");
+  }
+  return 0;
+}
+
+// ---- profile: the cost of each ingredient of a cycle, alone (run it in the VM) ----------------
+double wall_us() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e6 + static_cast<double>(ts.tv_nsec) * 1e-3;
+}
+
+int run_profile(const char* iface) {
+  char cs[64] = "?";
+  if (std::FILE* f = std::fopen("/sys/devices/system/clocksource/clocksource0/current_clocksource", "r")) {
+    if (std::fscanf(f, "%63s", cs) != 1) cs[0] = '?';
+    std::fclose(f);
+  }
+  std::printf("profile: clocksource %s\n", cs);
+  const MonotonicClock clock;
+  {
+    constexpr int n = 200000;
+    std::uint64_t acc = 0;
+    const double t0 = wall_us();
+    for (int i = 0; i < n; ++i) acc += clock.now_us();
+    std::printf("profile: clock_gettime(MONOTONIC) %.3f us per call (%llu)\n", (wall_us() - t0) / n, static_cast<unsigned long long>(acc & 1));
+  }
+  {
+    constexpr int n = 20000;
+    const double t0 = wall_us();
+    for (int i = 0; i < n; ++i) syscall(SYS_getppid);
+    std::printf("profile: syscall getppid %.3f us per call\n", (wall_us() - t0) / n);
+  }
+  {
+    constexpr int n = 20000;
+    timespec ts{};
+    const double t0 = wall_us();
+    for (int i = 0; i < n; ++i) clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    std::printf("profile: clock_gettime(THREAD_CPUTIME) %.3f us per call\n", (wall_us() - t0) / n);
+  }
+  {
+    const model::Scara<double> m;
+    Plant plant(m, sim::scara_friction_table2(), 2.0, 10);
+    constexpr int n = 1000;
+    const V4 tau = (V4() << 5.0, 2.0, 1.0, 0.2).finished();
+    const double t0 = wall_us();
+    for (int i = 0; i < n; ++i) plant.advance(i % 200 < 100 ? tau : V4(-tau), kPeriodS);
+    std::printf("profile: plant advance (10 RK4 substeps, stick-slip) %.1f us per 1 ms period (q0 %.3f)\n", (wall_us() - t0) / n,
+                plant.state().q(0));
+  }
+  {
+    const model::Scara<double> m;
+    Plant plant(m, sim::scara_friction_table2(), 2.0, 10);
+    DelayedPlant delayed(plant);
+    const double t0 = wall_us();
+    const RunResult r = run_sim_backend(delayed, kY, 1.0);
+    std::printf("profile: in-process SimBackend loop (plant + controller) %.1f us per cycle over %ld cycles (%s)\n",
+                (wall_us() - t0) / static_cast<double>(r.cycles > 0 ? r.cycles : 1), r.cycles, r.ok ? "ok" : r.message.c_str());
+  }
+  {
+    hal::can::SocketCanOptions so;
+    so.fd = true;
+    SocketCanTransport a, b;
+    if (!a.open(iface, so).ok() || !b.open(iface, so).ok()) return fail("open the interface twice");
+    hal::can::CanFrame f[5] = {};
+    for (int i = 0; i < 5; ++i) {
+      f[i].id = 0x201u + static_cast<std::uint32_t>(i);
+      f[i].len = 8;
+    }
+    hal::can::CanFrame rx[64];
+    constexpr int n = 2000;
+    long got = 0;
+    const double t0 = wall_us();
+    for (int i = 0; i < n; ++i) {
+      a.send(f, 5);
+      got += b.receive(rx, 64).frames;
+    }
+    std::printf("profile: sendmmsg of 5 frames + recvmmsg on another socket %.1f us per pair (%ld of %d frames)\n", (wall_us() - t0) / n,
+                got, 5 * n);
   }
   return 0;
 }
@@ -269,9 +386,10 @@ int check(const std::string& outdir) {
   std::ifstream log(outdir + "/candump.log");
   if (!log) return fail("candump.log missing");
   std::string line;
-  long lines = 0, bad = 0, syncs = 0, tpdos = 0, rpdos = 0, beats = 0, sdo = 0, nmt = 0, emcy = 0, other = 0, bad_tpdo = 0;
+  long lines = 0, bad = 0, syncs = 0, tpdos = 0, rpdos = 0, beats = 0, bootups = 0, sdo = 0, nmt = 0, emcy = 0, other = 0, bad_tpdo = 0;
   long tpdos_since_sync = 0, sync_groups_short = 0;
   std::map<std::uint32_t, long> per_node_tpdo;
+  std::map<std::uint32_t, std::vector<double>> beat_times;  // per node, candump timestamps (s)
   double t_first_sync = 0.0, t_last_sync = 0.0;
   while (std::getline(log, line)) {
     if (line.empty()) continue;
@@ -295,8 +413,11 @@ int check(const std::string& outdir) {
       if (!f.fd || f.len != 12) ++bad_tpdo;
     } else if (f.id >= 0x201 && f.id <= 0x204) {
       ++rpdos;
+    } else if (f.id >= 0x701 && f.id <= 0x704 && f.len == 1 && f.data[0] == 0x00) {
+      ++bootups;  // NMT state 0 = boot-up: power-on and the master's reset communication
     } else if (f.id >= 0x701 && f.id <= 0x704) {
       ++beats;
+      beat_times[f.id - 0x700].push_back(f.t);
     } else if ((f.id >= 0x581 && f.id <= 0x584) || (f.id >= 0x601 && f.id <= 0x604)) {
       ++sdo;
     } else if (f.id == 0x000) {
@@ -349,11 +470,33 @@ int check(const std::string& outdir) {
   // the schedule (no burst of catch-up cycles), so stalls lengthen the average: measured
   // +1.8 % and +2.3 % (stalls up to 179 ms); bound 5 %.
   expect(std::fabs(num("avg_period_us") - period_us) < 0.05 * period_us, "average period within 5 % of " + r["period_us"] + " us");
-  const double beats_expected = 4.0 * bus_s / 0.1;  // 4 drives, 100 ms, over the logged span
-  expect(static_cast<double>(beats) <= beats_expected + 8.0 &&
-             static_cast<double>(beats) >= (1.0 - 2.0 * drop_fraction) * beats_expected - 8.0,
-         "heartbeats at the 100 ms producer period (" + std::to_string(beats) + " logged, " +
-             std::to_string(static_cast<long>(beats_expected)) + " expected, less the candump drops)");
+  // Heartbeats: the log holds what the drives sent, less the candump drops; and the producer
+  // keeps its 100 ms schedule. The median interval per node is robust to the few intervals a
+  // stall or a candump drop stretches; the rest are 100 ms plus the difference of two poll
+  // delays, each under the drive thread's 2 ms wait, so the bound is 100 +- 2 ms.
+  const double beats_sent = num("emu_heartbeats");
+  std::printf("heartbeats: %ld logged, %.0f sent, %.0f missed by the producer (gaps in its thread)\n", beats, beats_sent,
+              num("emu_heartbeats_missed"));
+  expect(static_cast<double>(beats) <= beats_sent && static_cast<double>(beats) >= (1.0 - 2.0 * drop_fraction) * beats_sent,
+         "the log holds the heartbeats the drives sent, short only by the candump drops (" + std::to_string(beats) + " of " +
+             r["emu_heartbeats"] + ")");
+  // Boot-ups (0x700 + id, state 0) are not heartbeats: each drive sends one at power-on and
+  // one after the master's NMT reset communication, both after candump is bound (run.sh).
+  expect(bootups == 8, "two boot-up messages per drive, power-on and reset communication (" + std::to_string(bootups) + ")");
+  bool beat_period_ok = beat_times.size() == 4;
+  for (auto& node_times : beat_times) {
+    std::vector<double> gaps;
+    for (std::size_t i = 1; i < node_times.second.size(); ++i) gaps.push_back(node_times.second[i] - node_times.second[i - 1]);
+    if (gaps.size() < 10) {
+      beat_period_ok = false;
+      continue;
+    }
+    std::nth_element(gaps.begin(), gaps.begin() + static_cast<long>(gaps.size() / 2), gaps.end());
+    const double median_s = gaps[gaps.size() / 2];
+    std::printf("  node %u: %zu heartbeats, median interval %.2f ms\n", node_times.first, node_times.second.size(), median_s * 1e3);
+    beat_period_ok = beat_period_ok && std::fabs(median_s - 0.1) <= 0.002;
+  }
+  expect(beat_period_ok, "every node's heartbeat at the 100 ms producer period (median interval within 2 ms)");
   std::printf("sync groups not of 4 TPDOs (answer after the next SYNC: late, not lost): %ld\n", sync_groups_short);
 
   // RMS against the in-process run with the CST delay (test_can_closed_loop.cpp). Held cycles
@@ -385,6 +528,7 @@ int main(int argc, char** argv) {
   if (mode == "vm" && argc >= 4 && argc <= 6)
     return run_vm(argv[2], argv[3], argc >= 5 ? std::atol(argv[4]) : 1000, argc >= 6 ? std::atof(argv[5]) : kDurationS);
   if (mode == "check" && argc == 3) return check(argv[2]);
-  std::fprintf(stderr, "usage: %s vm <iface> <outdir> [period_us [until_s]] | check <outdir>\n", argv[0]);
+  if (mode == "profile" && argc == 3) return run_profile(argv[2]);
+  std::fprintf(stderr, "usage: %s vm <iface> <outdir> [period_us [until_s]] | check <outdir> | profile <iface>\n", argv[0]);
   return 2;
 }

@@ -138,12 +138,14 @@ for ((i = 0; i < ifaces; i++)); do iface_list="${iface_list:+$iface_list }vcan$i
     # Start candump, wait until all its sockets are bound (each adds a "raw" receiver to
     # /proc/net/can/rcvlist_all), run the command, wait until candump is idle (sleeping, and its
     # read count in /proc/PID/io unchanged over 0.1 s), stop it with SIGINT (it exits cleanly,
-    # flushing the log). Shell builtins only where possible: every exec costs 0.1-0.7 s under
+    # flushing the log). A 4 MiB socket receive buffer (-r, root in the VM: SO_RCVBUFFORCE)
+    # holds several seconds of traffic, so an emulation stall of candump does not drop frames.
+    # Shell builtins only where possible: every exec costs 0.1-0.7 s under
     # emulation on a loaded host.
     cat <<EOF
 raw_receivers() { n=0; while read -r l; do case "\$l" in *" raw") n=\$((n + 1)) ;; esac; done < /proc/net/can/rcvlist_all; echo \$n; }
 before=\$(raw_receivers)
-candump -L $iface_list > $(q "$candump_log") 2> $(q "$candump_log.stderr") &
+candump -L -r 4194304 $iface_list > $(q "$candump_log") 2> $(q "$candump_log.stderr") &
 cpid=\$!
 n=0
 while [ \$(raw_receivers) -lt \$((before + $ifaces)) ]; do

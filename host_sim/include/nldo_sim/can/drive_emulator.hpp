@@ -29,7 +29,8 @@
 //    if the drive is in operation enabled and mode 10 (CST), else zero, (4) the TPDOs are sent
 //    (operational only), (5) a fault reaction in progress completes (-> fault).
 //  - Heartbeat (0x1017, ms, default 0 = off) at the producer period, from the clock given to
-//    poll(). EMCY (0x080 + id) on every fault and on a fault reset (code 0x0000).
+//    poll(), on a fixed schedule (no drift by the poll interval; beats due during a gap longer
+//    than a period are counted as missed, not sent in a burst). EMCY (0x080 + id) on every fault and on a fault reset (code 0x0000).
 //  - Faults a test or the CLI injects (they act from the next poll()):
 //      silence(k)        no TPDO for the next k SYNCs (kForever: never again)
 //      emcy(code)        an EMCY frame, no state change (a warning: statusword bit 7)
@@ -85,6 +86,7 @@ struct DriveCounters {
   std::uint32_t sdo_ignored = 0;       // NMT stopped, or not 8 bytes
   std::uint32_t emcy_sent = 0;
   std::uint32_t heartbeats_sent = 0;
+  std::uint32_t heartbeats_missed = 0;  // due during a gap in poll() longer than a period
   std::uint32_t nmt_commands = 0;
   std::uint32_t torque_limited_syncs = 0;  // SYNCs at which |target| > max torque
   std::uint32_t position_overflows = 0;    // actual value outside i32: last value kept
@@ -565,7 +567,17 @@ class DriveEmulator {
       if (!d.powered || d.heartbeat_ms == 0) continue;
       const std::uint64_t period = static_cast<std::uint64_t>(d.heartbeat_ms) * 1000u;
       if (now_us_ < d.last_heartbeat_us + period) continue;
-      d.last_heartbeat_us = now_us_;  // no burst after a gap: one beat, then the period again
+      // Keep the producer's schedule (beat k due at start + k*period, sent at the first poll
+      // after it) so that poll granularity does not stretch the period. After a gap of a whole
+      // period or more (the process was not scheduled) there is no burst: one beat now, the
+      // schedule restarts from here, and the beats that were due in the gap are counted.
+      const std::uint64_t late_us = now_us_ - (d.last_heartbeat_us + period);
+      if (late_us >= period) {
+        d.counters.heartbeats_missed += static_cast<std::uint32_t>(late_us / period);
+        d.last_heartbeat_us = now_us_;
+      } else {
+        d.last_heartbeat_us += period;
+      }
       if (now_us_ < d.heartbeat_stopped_until_us) continue;
       CanFrame f;
       f.id = hal::can::canopen::kCobHeartbeatBase + d.cfg.node_id;
