@@ -5,7 +5,7 @@
 //   - NMT (reset communication -> boot-up, start), heartbeat producer (0x1017)
 //   - SDO expedited server over a small object table; refuses to change a PDO mapping while
 //     the PDO is valid (CiA 301) and aborts on request
-//   - RPDOs latched and applied on SYNC; TPDOs packed from their mapping on SYNC
+//   - RPDOs latched and applied on SYNC (type 255: on reception); TPDOs packed from their mapping on SYNC
 //   - the power state machine (shutdown, switch on, enable operation, quick stop, disable
 //     voltage, fault reset on the rising edge of bit 7)
 #pragma once
@@ -207,6 +207,13 @@ struct FakeDriveT {
       off += b / 8;  // dummies (0x0005..0x0007) just skip
     }
     ++rpdos;
+    if (p.transmission >= 254) act_on_rpdo();  // event-driven: on reception, not at SYNC
+  }
+
+  void act_on_rpdo() {
+    apply_controlword(latched_cw);
+    if ((controlword & 0x87) == 0x02) ++quick_stops_seen;
+    torque_permille = state == DS::kOperationEnabled ? latched_torque : 0;
   }
 
   void apply_controlword(std::uint16_t cw) {
@@ -250,9 +257,7 @@ struct FakeDriveT {
   void sync() {
     ++syncs;
     if (!operational) return;
-    apply_controlword(latched_cw);
-    if ((controlword & 0x87) == 0x02) ++quick_stops_seen;
-    torque_permille = state == DS::kOperationEnabled ? latched_torque : 0;
+    if (rpdo[0].transmission <= 240) act_on_rpdo();  // synchronous RPDOs: latched until this SYNC
     if (silent) return;
     for (const Pdo& p : tpdo) {
       if ((p.cob & 0x80000000u) != 0 || p.transmission != 1) continue;

@@ -654,6 +654,105 @@ TEST(CanBackendFaults, NoBuffersOnSend) {
   EXPECT_EQ(f.rig->drive[2].torque_permille, 0);
 }
 
+// ---- timing.cycle = sync_before_read ------------------------------------------------------------
+CanMasterConfig sync_before_read(const char* file, std::uint32_t tpdo_wait_us) {
+  CanMasterConfig c = load(file);
+  c.timing.cycle = CanCycle::kSyncBeforeRead;
+  c.timing.tpdo_wait_us = tpdo_wait_us;
+  return c;
+}
+
+// Two classic buses, 2 drives each: SYNC 55 + 4 TPDOs (115 + 95 us each pair) 420 + EMCY 135 =
+// 610 us from SYNC to the last TPDO; the window is 700 us.
+TEST(CanBackendSyncBeforeRead, SampleAtThisCyclesSyncAndRpdosActOnReception) {
+  Fixture f(sync_before_read("scara_classic_two_buses.json", 700));
+  f.start();
+  for (int d = 0; d < 4; ++d) EXPECT_EQ(f.rig->drive[d].rpdo[0].transmission, 255) << d;  // event-driven
+  Backend::State s;
+  const Backend::Command cmd = torque_all(10.0, 5.0, 50.0, 1.0);
+  f.rig->drive[0].position = 131072 * 100 / 4;  // a quarter joint turn
+  const std::uint32_t sent0 = f.rig->master[0].frames_sent();
+  const std::uint32_t syncs0 = f.rig->drive[0].syncs;
+  const std::uint64_t t0 = f.rig->now;
+  ASSERT_EQ(f.backend->read(s), HalStatus::kOk);
+  // The SYNC went out in read() and the sample is the one taken at it (not the previous SYNC's).
+  EXPECT_EQ(f.rig->master[0].frames_sent() - sent0, 1u);
+  EXPECT_EQ(f.rig->drive[0].syncs - syncs0, 1u);
+  EXPECT_NEAR(s.q(0), kPi / 2, 1e-12);
+  EXPECT_EQ(s.timestamp_us, t0);
+  EXPECT_EQ(f.rig->now, t0);  // every TPDO was there: no waiting
+  // write(): RPDOs only, applied on reception (ScalesPositionsVelocitiesAndTorques' figures).
+  ASSERT_EQ(f.backend->write(cmd), HalStatus::kOk);
+  EXPECT_EQ(f.rig->master[0].frames_sent() - sent0, 3u);  // + 2 RPDOs, no SYNC
+  EXPECT_EQ(f.rig->drive[0].syncs - syncs0, 1u);
+  EXPECT_EQ(f.rig->drive[0].torque_permille, 79);
+  EXPECT_EQ(f.rig->drive[1].torque_permille, -98);
+  EXPECT_EQ(f.rig->drive[2].torque_permille, 497);
+  EXPECT_EQ(f.rig->drive[3].torque_permille, 125);
+  // 100 cycles: per bus 2 RPDOs + 1 SYNC each, every sample complete.
+  const std::uint32_t sent1 = f.rig->master[1].frames_sent();
+  for (int k = 0; k < 100; ++k) ASSERT_EQ(f.cycle(s, cmd), HalStatus::kOk) << k;
+  EXPECT_EQ(f.rig->master[1].frames_sent() - sent1, 300u);
+  for (int j = 0; j < 4; ++j) EXPECT_EQ(s.status[j], kJointValid) << j;
+  EXPECT_EQ(f.backend->can_counters().missed_tpdo_cycles, 0u);
+}
+
+// A silent drive: read() waits exactly tpdo_wait_us (the manual clock advances only by what the
+// master asks to wait), reports the joint stale, and after max_missed_cycles = 3 latches the
+// timeout; the reaction (quick stop, zero torque) reaches the others on reception.
+TEST(CanBackendSyncBeforeRead, SilentDriveWaitIsBoundedThenFaults) {
+  Fixture f(sync_before_read("scara_classic_two_buses.json", 700));
+  f.start();
+  Backend::State s;
+  ASSERT_EQ(f.cycle(s, torque_all(1, 1, 1, 1)), HalStatus::kOk);
+  f.rig->drive[2].silent = true;
+  for (int k = 0; k < 2; ++k) {
+    const std::uint64_t t0 = f.rig->now;
+    ASSERT_EQ(f.backend->read(s), HalStatus::kOk) << k;
+    EXPECT_EQ(f.rig->now - t0, 700u) << k;
+    EXPECT_EQ(s.status[2], kJointValid | kJointStale);
+    EXPECT_EQ(s.status[0], kJointValid);
+    f.backend->write(torque_all(1, 1, 1, 1));
+    f.rig->now += 300;  // the rest of the period
+  }
+  EXPECT_EQ(f.backend->read(s), HalStatus::kDeviceFault);
+  EXPECT_EQ(f.backend->fault(), CanFault::kTpdoTimeout);
+  EXPECT_EQ(f.backend->fault_drive(), 2);
+  f.backend->write(torque_all(1, 1, 1, 1));
+  for (int d = 0; d < 4; ++d) {
+    if (d == 2) continue;
+    EXPECT_EQ(f.rig->drive[d].torque_permille, 0) << d;  // before any further SYNC
+    EXPECT_EQ(f.rig->drive[d].controlword & 0x87, 0x02) << d;
+  }
+}
+
+// With the SYNC in read() and the RPDOs in write(), a cycle sends twice per bus; a cycle with
+// either send short counts once, and max_tx_failure_cycles = 2 means two such CYCLES.
+TEST(CanBackendSyncBeforeRead, ShortSendsCountPerCycle) {
+  Fixture f(sync_before_read("scara_classic_two_buses.json", 700));
+  f.start();
+  Backend::State s;
+  HalStatus w;
+  ASSERT_EQ(f.cycle(s, torque_all(1, 1, 1, 1)), HalStatus::kOk);
+  f.rig->master[0].fail_next_sends(2, CanIoStatus::kNoBuffers);  // this cycle's SYNC and RPDOs
+  ASSERT_EQ(f.cycle(s, torque_all(1, 1, 1, 1), &w), HalStatus::kOk);
+  EXPECT_EQ(s.status[0], kJointValid | kJointStale);  // no SYNC on bus 0: no TPDOs
+  EXPECT_EQ(s.status[2], kJointValid);
+  EXPECT_EQ(w, HalStatus::kOk);
+  EXPECT_EQ(f.backend->can_counters().tx_failures, 1u);
+  EXPECT_EQ(f.backend->can_counters().tx_no_buffers, 1u);
+  EXPECT_EQ(f.backend->fault(), CanFault::kNone);
+  ASSERT_EQ(f.cycle(s, torque_all(1, 1, 1, 1), &w), HalStatus::kOk);
+  EXPECT_EQ(s.status[0], kJointValid);
+  f.rig->master[0].fail_next_sends(3, CanIoStatus::kNoBuffers);  // cycle 1 both, cycle 2 the SYNC
+  f.cycle(s, torque_all(1, 1, 1, 1), &w);
+  EXPECT_EQ(w, HalStatus::kOk);
+  f.cycle(s, torque_all(1, 1, 1, 1), &w);
+  EXPECT_EQ(w, HalStatus::kBusError);
+  EXPECT_EQ(f.backend->fault(), CanFault::kTxFailure);
+  EXPECT_EQ(f.backend->can_counters().tx_failures, 3u);
+}
+
 TEST(CanBackendFaults, ResetFaultClearsAfterTheCauseAndNeverReenables) {
   Fixture f(load("scara_classic_two_buses.json"));
   f.start();

@@ -287,6 +287,9 @@ TEST(CanConfigJson, ErrorsNameTheField) {
        "pdo.rpdo: target torque 0x6071 is not mapped"},
       {"\"bitrate\": 1000000}]", "\"bitrate\": 1000000}], \"pdo\": \"fd\"", "pdo.tpdo[0]: 10 bytes do not fit a classic CAN frame"},
       {"\"gear_ratio\": 10,", "\"gear_ratio\": 10", "JSON: "},
+      {"\"bitrate\": 1000000}]", "\"bitrate\": 1000000}], \"timing\": {\"cycle\": \"early\"}", "timing.cycle: expected \"sync_after_write\" or"},
+      {"\"bitrate\": 1000000}]", "\"bitrate\": 1000000}], \"timing\": {\"cycle\": \"sync_before_read\", \"tpdo_wait_us\": 1000}",
+       "timing.tpdo_wait_us: with cycle sync_before_read it must be > 0 and below the period (1000 us), got 1000"},
   };
   for (const BadCase& b : cases) {
     std::string text = base;
@@ -298,6 +301,28 @@ TEST(CanConfigJson, ErrorsNameTheField) {
     EXPECT_NE(std::string(e.text).find(b.message), std::string::npos) << "expected \"" << b.message << "\" in \"" << e.text << "\"";
   }
   EXPECT_NE(std::string(load_can_config("/nonexistent.json", c).text).find("cannot open"), std::string::npos);
+}
+
+// cycle sync_before_read: SYNC + every TPDO + one EMCY in progress must fit tpdo_wait_us.
+// SCARA on one FD bus (scara_fd.json): SYNC 55.0 + 4 TPDOs 255.2 + EMCY 135.0 = 445.2 us
+// (the frame times are those of CanBusLoad.ScaraFigures).
+TEST(CanBusLoad, SyncBeforeReadNeedsTheResponseWindow) {
+  CanMasterConfig c;
+  ASSERT_TRUE(load_can_config((std::string(NLDO_CAN_CONFIG_DIR) + "/scara_fd.json").c_str(), c).ok);
+  c.timing.cycle = CanCycle::kSyncBeforeRead;
+  c.timing.tpdo_wait_us = 445;
+  BusLoadReport r = compute_bus_load(c);
+  EXPECT_NEAR(r.interfaces[0].response_us, 445.2, 0.05);
+  EXPECT_FALSE(r.fits);
+  const ConfigError e = bus_load_error(c, r);
+  EXPECT_NE(std::string(e.text).find("worst case from SYNC to the last TPDO is 445.2 us"), std::string::npos) << e.text;
+  EXPECT_NE(std::string(e.text).find("above timing.tpdo_wait_us 445"), std::string::npos) << e.text;
+  c.timing.tpdo_wait_us = 446;
+  r = compute_bus_load(c);
+  EXPECT_TRUE(r.fits);
+  c.timing.cycle = CanCycle::kSyncAfterWrite;  // no window in the default cycle
+  c.timing.tpdo_wait_us = 1;
+  EXPECT_TRUE(compute_bus_load(c).fits);
 }
 
 TEST(CanConfigJson, CustomMappingIsResolved) {

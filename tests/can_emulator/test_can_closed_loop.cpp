@@ -50,45 +50,95 @@ using Transport = sim::can::PumpedTransport<Endpoint, Pump>;
 using Backend = hal::can::CanBackend<4, double, Transport, sim::can::SimClock>;
 using CanLoop = fw::ControlLoop<Backend, Ctl, 16>;
 
+// The CAN side of the closed loop, configured and enabled: plant, emulated drives, pumped
+// loopback bus, master, controller.
+struct CanRig {
+  explicit CanRig(const hal::can::CanMasterConfig& m) : machine(m) {}
+  // configure() and enable() through the loop; false (with a gtest failure) if refused.
+  bool start(double y) {
+    if (!bus->attach(master_ep) || !bus->attach(drive_ep)) return false;
+    Emu::Config ec;
+    if (!sim::can::emulator_config_from(machine, ec)) return false;
+    Endpoint* drive_buses[] = {&drive_ep};
+    if (emu->configure(ec, drive_buses, 1) != sim::can::EmulatorError::kNone) return false;
+    coupling.publish(*emu);
+    emu->power_on();
+    transport = std::make_unique<Transport>(master_ep, Pump{&time, emu.get(), &coupling});
+    Transport* transports[] = {transport.get()};
+    backend = std::make_unique<Backend>(machine, transports, 1, sim::can::SimClock{&time});
+    loop = std::make_unique<CanLoop>(*backend, ctl);
+    const fw::LoopError ce = loop->configure({}, nldo_config(y));
+    EXPECT_EQ(ce, fw::LoopError::kNone) << backend->error_text();
+    if (ce != fw::LoopError::kNone) return false;
+    configured_at_us = time.now_us;
+    emu->poll(time.now_us, coupling);  // the drives answer configure()'s first SYNC
+    const fw::LoopError ee = loop->request_enable();
+    EXPECT_EQ(ee, fw::LoopError::kNone) << backend->error_text();
+    return ee == fw::LoopError::kNone;
+  }
+  // The whole manoeuvre, the drives polled after every cycle (RPDOs + SYNC of its write()).
+  RunResult run() {
+    return run_maneuver(*loop, [&] {
+      emu->poll(time.now_us, coupling);
+      time.now_us += 1000;
+    });
+  }
+
+  hal::can::CanMasterConfig machine;
+  const model::Scara<double> plant_model;
+  Plant plant{plant_model, sim::scara_friction_table2(), 2.0, 10};
+  Coupling coupling{plant, kPeriodS, sim::can::PlantClock::kSync};
+  sim::can::SimTime time;
+  std::unique_ptr<Bus> bus = std::make_unique<Bus>();
+  Endpoint master_ep, drive_ep;
+  std::unique_ptr<Emu> emu = std::make_unique<Emu>();
+  std::unique_ptr<Transport> transport;
+  std::unique_ptr<Backend> backend;
+  const model::Scara<double> ctl_model;
+  Ctl ctl{ctl_model};
+  std::unique_ptr<CanLoop> loop;
+  std::uint64_t configured_at_us = 0;
+};
+
+// No lost or malformed frame, every cycle of the manoeuvre fresh, nothing clamped.
+void expect_every_cycle_fresh(const RunResult& can, const hal::can::CanCounters& cc, const Endpoint& master_ep, const Endpoint& drive_ep) {
+  EXPECT_EQ(can.cycles, 10001);
+  EXPECT_EQ(can.loop.held_cycles, 0u);
+  EXPECT_EQ(can.loop.stale_samples, 0u);
+  EXPECT_EQ(can.loop.missing_samples, 0u);
+  EXPECT_EQ(can.loop.faults, 0u);
+  EXPECT_EQ(cc.complete_samples, 4u * static_cast<std::uint32_t>(can.cycles));
+  EXPECT_EQ(cc.missed_tpdo_cycles, 0u);
+  EXPECT_EQ(cc.wrong_length, 0u);
+  EXPECT_EQ(cc.unknown_ids, 0u);
+  EXPECT_EQ(cc.tx_failures, 0u);
+  EXPECT_EQ(cc.torque_saturations, 0u);
+  EXPECT_EQ(cc.torque_limited, 0u);
+  EXPECT_EQ(master_ep.rx_overflows(), 0u);
+  EXPECT_EQ(drive_ep.rx_overflows(), 0u);
+}
+
 TEST(CanClosedLoop, ScaraPickAndPlaceOverCanFdMatchesTheInProcessSimulation) {
   constexpr double kY = 40.0;
   const model::Scara<double> plant_model;
   const sim::FrictionModel<4> friction = sim::scara_friction_table2();
 
   // --- the CAN run ---
-  Plant plant(plant_model, friction, 2.0, 10);
-  Coupling coupling(plant, kPeriodS, sim::can::PlantClock::kSync);
-  sim::can::SimTime time;
-  auto bus = std::make_unique<Bus>();
-  Endpoint master_ep, drive_ep;
-  ASSERT_TRUE(bus->attach(master_ep));
-  ASSERT_TRUE(bus->attach(drive_ep));
-  const hal::can::CanMasterConfig machine = scara_fd_machine();
-  auto emu = std::make_unique<Emu>();
-  Emu::Config ec;
-  ASSERT_TRUE(sim::can::emulator_config_from(machine, ec));
-  Endpoint* drive_buses[] = {&drive_ep};
-  ASSERT_EQ(emu->configure(ec, drive_buses, 1), sim::can::EmulatorError::kNone);
-  coupling.publish(*emu);
-  emu->power_on();
-  Transport transport(master_ep, Pump{&time, emu.get(), &coupling});
-  Transport* transports[] = {&transport};
-  auto backend = std::make_unique<Backend>(machine, transports, 1, sim::can::SimClock{&time});
-  const model::Scara<double> ctl_model;
-  Ctl ctl(ctl_model);
-  auto loop = std::make_unique<CanLoop>(*backend, ctl);
-  ASSERT_EQ(loop->configure({}, nldo_config(kY)), fw::LoopError::kNone) << backend->error_text();
-  const std::uint64_t configured_at_us = time.now_us;
-  emu->poll(time.now_us, coupling);  // the drives answer configure()'s first SYNC
-  ASSERT_EQ(loop->request_enable(), fw::LoopError::kNone);
+  CanRig rig(scara_fd_machine());
+  ASSERT_TRUE(rig.start(kY));
+  const hal::can::CanMasterConfig& machine = rig.machine;
+  auto& bus = rig.bus;
+  auto& emu = rig.emu;
+  auto& backend = rig.backend;
+  Endpoint& master_ep = rig.master_ep;
+  Endpoint& drive_ep = rig.drive_ep;
+  sim::can::SimTime& time = rig.time;
+  const std::uint64_t configured_at_us = rig.configured_at_us;
   const std::uint32_t frames_before = bus->frames_on_bus();
   std::uint32_t beats_before = 0;
   for (int i = 0; i < 4; ++i) beats_before += emu->counters(i).heartbeats_sent;
   const std::uint64_t run_start_us = time.now_us;
-  const RunResult can = run_maneuver(*loop, [&] {
-    emu->poll(time.now_us, coupling);  // RPDOs + SYNC of this cycle's write()
-    time.now_us += 1000;
-  });
+  const RunResult can = rig.run();
   ASSERT_TRUE(can.ok) << can.message << " " << backend->error_text();
   const double run_s = static_cast<double>(time.now_us - run_start_us) * 1e-6;
   const std::uint32_t frames = bus->frames_on_bus() - frames_before;
@@ -111,21 +161,7 @@ TEST(CanClosedLoop, ScaraPickAndPlaceOverCanFdMatchesTheInProcessSimulation) {
     std::printf("  joint %d RMS: CAN %.6e  delayed SimBackend %.6e  SimBackend %.6e  (max |u| %.3g)\n", i + 1, can.rms(i),
                 ref.rms(i), plain.rms(i), can.max_abs_u(i));
 
-  // No lost or malformed frame, every cycle fresh.
-  EXPECT_EQ(can.cycles, 10001);
-  EXPECT_EQ(can.loop.held_cycles, 0u);
-  EXPECT_EQ(can.loop.stale_samples, 0u);
-  EXPECT_EQ(can.loop.missing_samples, 0u);
-  EXPECT_EQ(can.loop.faults, 0u);
-  EXPECT_EQ(cc.complete_samples, 4u * static_cast<std::uint32_t>(can.cycles));
-  EXPECT_EQ(cc.missed_tpdo_cycles, 0u);
-  EXPECT_EQ(cc.wrong_length, 0u);
-  EXPECT_EQ(cc.unknown_ids, 0u);
-  EXPECT_EQ(cc.tx_failures, 0u);
-  EXPECT_EQ(cc.torque_saturations, 0u);
-  EXPECT_EQ(cc.torque_limited, 0u);
-  EXPECT_EQ(master_ep.rx_overflows(), 0u);
-  EXPECT_EQ(drive_ep.rx_overflows(), 0u);
+  expect_every_cycle_fresh(can, cc, master_ep, drive_ep);
   for (int i = 0; i < 4; ++i) {
     EXPECT_EQ(emu->counters(i).rpdos_malformed, 0u);
     EXPECT_EQ(emu->counters(i).torque_limited_syncs, 0u);
@@ -201,6 +237,49 @@ TEST(CanClosedLoop, TheCstDelayHalvesTheObserverGainLimit) {
   };
   EXPECT_LT(run(95.8, 2.0), 2.0);  // faults (non-finite sample) at about 1.07 s
   EXPECT_EQ(run(40.0, 2.0), 2.0);
+}
+
+// timing.cycle = sync_before_read: read() sends the SYNC and collects the TPDOs sampled at it,
+// write() sends event-driven RPDOs that the drives apply on reception. The sample of cycle k is
+// the plant at that SYNC and u_k acts over the period after it: SimBackend's zero-order hold,
+// without the CST delay. So the study's Y = 95.8 I (dt lambda_max = 1.67 < 2), which diverges
+// with sync_after_write (above), now runs the whole manoeuvre over CAN, and the CAN run
+// matches the PLAIN SimBackend run within the quantisation bound of the first test.
+TEST(CanClosedLoop, SyncBeforeReadRemovesTheCstDelay) {
+  constexpr double kY = 95.8;
+  hal::can::CanMasterConfig machine = scara_fd_machine();
+  machine.timing.cycle = hal::can::CanCycle::kSyncBeforeRead;
+  machine.timing.tpdo_wait_us = 500;  // the worst case SYNC + 4 FD TPDOs + one EMCY is 445.2 us here
+  CanRig rig(machine);
+  ASSERT_TRUE(rig.start(kY));
+  // The drives were configured with event-driven RPDOs (0x1400 sub 2 = 255).
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(rig.emu->rpdo(i, 0).transmission, 255) << "drive " << i;
+  const std::uint32_t frames_before = rig.bus->frames_on_bus();
+  std::uint32_t beats = 0;
+  for (int i = 0; i < 4; ++i) beats -= rig.emu->counters(i).heartbeats_sent;
+  const RunResult can = rig.run();
+  for (int i = 0; i < 4; ++i) beats += rig.emu->counters(i).heartbeats_sent;
+  ASSERT_TRUE(can.ok) << can.message << " " << rig.backend->error_text();
+  const hal::can::CanCounters& cc = rig.backend->can_counters();
+  expect_every_cycle_fresh(can, cc, rig.master_ep, rig.drive_ep);
+  // Per cycle still 9 frames (SYNC + 4 TPDOs in read(), 4 RPDOs in write()), plus the enable
+  // handshake inside the first cycle: 2 periods of 9 frames (not 3 as with synchronous RPDOs:
+  // a type-255 controlword acts on reception, so the TPDO of the same SYNC shows the new state)
+  // and the 4 zero-torque RPDOs that end enable(); plus the heartbeats. Nothing else, nothing lost.
+  const std::uint32_t frames = rig.bus->frames_on_bus() - frames_before;
+  EXPECT_EQ(frames, 9u * static_cast<std::uint32_t>(can.cycles + 2) + 4u + beats);
+  EXPECT_NEAR(static_cast<double>(beats), 4.0 * 10.0 / 0.1, 8.0);  // 4 drives x 100 ms over ~10 s
+
+  const model::Scara<double> plant_model;
+  Plant plain_plant(plant_model, sim::scara_friction_table2(), 2.0, 10);
+  const RunResult plain = run_sim_backend(plain_plant, kY);
+  ASSERT_TRUE(plain.ok) << plain.message;
+  const V4 tolerance = rms_tolerance(machine, kY);  // the quantisation bound (first test)
+  for (int i = 0; i < 4; ++i) {
+    std::printf("  joint %d RMS: CAN sync_before_read %.6e  SimBackend %.6e  |diff| %.3e (tolerance %.3e)\n", i + 1, can.rms(i),
+                plain.rms(i), std::fabs(can.rms(i) - plain.rms(i)), tolerance(i));
+    EXPECT_NEAR(can.rms(i), plain.rms(i), tolerance(i)) << "joint " << i + 1;
+  }
 }
 
 }  // namespace

@@ -134,7 +134,14 @@ void parse(const json& root, CanMasterConfig& c) {
   if (root.contains("timing")) {
     const json& t = root.at("timing");
     check_keys(t, "timing", {"boot_timeout_us", "sdo_timeout_us", "enable_timeout_us", "fault_reset_timeout_us", "max_missed_cycles",
-                             "max_tx_failure_cycles", "heartbeat_producer_ms", "heartbeat_timeout_us"});
+                             "max_tx_failure_cycles", "heartbeat_producer_ms", "heartbeat_timeout_us", "cycle", "tpdo_wait_us"});
+    if (t.contains("cycle")) {
+      const json& cy = t.at("cycle");
+      const std::string v = cy.is_string() ? cy.get<std::string>() : std::string();
+      if (v == "sync_after_write") c.timing.cycle = CanCycle::kSyncAfterWrite;
+      else if (v == "sync_before_read") c.timing.cycle = CanCycle::kSyncBeforeRead;
+      else fail("timing.cycle", "expected \"sync_after_write\" or \"sync_before_read\"");
+    }
     const long long big = 100000000;
     opt_int(t, "boot_timeout_us", "timing", c.timing.boot_timeout_us, 1, big);
     opt_int(t, "sdo_timeout_us", "timing", c.timing.sdo_timeout_us, 1, big);
@@ -144,6 +151,7 @@ void parse(const json& root, CanMasterConfig& c) {
     opt_int(t, "max_tx_failure_cycles", "timing", c.timing.max_tx_failure_cycles, 1, 1000);
     opt_int(t, "heartbeat_producer_ms", "timing", c.timing.heartbeat_producer_ms, 0, 65535);
     opt_int(t, "heartbeat_timeout_us", "timing", c.timing.heartbeat_timeout_us, 1, big);
+    opt_int(t, "tpdo_wait_us", "timing", c.timing.tpdo_wait_us, 1, big);
   }
   if (root.contains("allowance")) {
     check_keys(root.at("allowance"), "allowance", {"emcy_per_s_per_drive"});
@@ -229,8 +237,8 @@ bool format_bus_load_report(const CanMasterConfig& c, char* buf, std::size_t siz
   const BusLoadReport r = compute_bus_load(c);
   std::string s;
   char line[512];
-  std::snprintf(line, sizeof line, "period %u us, %d drives, %d interfaces, max_bus_load %.0f %%\n", c.timing.period_us, c.drive_count,
-                c.interface_count, 100.0 * c.max_bus_load);
+  std::snprintf(line, sizeof line, "period %u us, %d drives, %d interfaces, max_bus_load %.0f %%, cycle %s\n", c.timing.period_us,
+                c.drive_count, c.interface_count, 100.0 * c.max_bus_load, to_string(c.timing.cycle));
   s += line;
   for (int i = 0; i < r.interface_count; ++i) {
     const CanInterfaceConfig& f = c.interfaces[i];
@@ -244,6 +252,11 @@ bool format_bus_load_report(const CanMasterConfig& c, char* buf, std::size_t siz
                   f.name, rate, L.drives, L.frames_per_cycle, L.sync_us, L.rpdo_us, L.tpdo_us, L.acyclic_us, L.cycle_us, 100.0 * L.load,
                   L.drives == 0 ? "(unused)" : (L.fits ? "fits" : "DOES NOT FIT"));
     s += line;
+    if (c.timing.cycle == CanCycle::kSyncBeforeRead && L.drives > 0) {
+      std::snprintf(line, sizeof line, "           SYNC to last TPDO (+ one EMCY) %.1f us of tpdo_wait_us %u  %s\n", L.response_us,
+                    c.timing.tpdo_wait_us, L.response_fits ? "fits" : "DOES NOT FIT");
+      s += line;
+    }
   }
   s += r.fits ? "verdict: fits the period\n" : "verdict: REFUSED\n";
   if (!r.fits) {

@@ -59,7 +59,11 @@ struct InterfaceLoad {
   double sync_us = 0, rpdo_us = 0, tpdo_us = 0, acyclic_us = 0;  // per cycle
   double cycle_us = 0;       // total worst case per cycle
   double load = 0;           // cycle_us / period
-  bool fits = false;         // load <= max_bus_load
+  // cycle sync_before_read: SYNC + the TPDOs + one acyclic frame already on the bus (EMCY, the
+  // longest), the worst case from read()'s SYNC to its last TPDO; must be <= tpdo_wait_us.
+  double response_us = 0;
+  bool response_fits = true;
+  bool fits = false;         // load <= max_bus_load (and the response window)
 };
 
 struct BusLoadReport {
@@ -107,6 +111,11 @@ inline BusLoadReport compute_bus_load(const CanMasterConfig& c) {
     L.cycle_us = L.sync_us + L.rpdo_us + L.tpdo_us + L.acyclic_us;
     L.load = L.cycle_us / r.period_us;
     L.fits = L.load <= c.max_bus_load;
+    if (c.timing.cycle == CanCycle::kSyncBeforeRead) {
+      L.response_us = L.sync_us + L.tpdo_us + frame_time_us(f, false, 8);
+      L.response_fits = L.response_us <= static_cast<double>(c.timing.tpdo_wait_us);
+      if (!L.response_fits) L.fits = false;
+    }
     if (!L.fits) r.fits = false;
     if (L.load > r.interfaces[r.worst].load) r.worst = i;
   }
@@ -118,6 +127,12 @@ inline ConfigError bus_load_error(const CanMasterConfig& c, const BusLoadReport&
   for (int i = 0; i < r.interface_count; ++i) {
     const InterfaceLoad& L = r.interfaces[i];
     if (L.fits || L.drives == 0) continue;
+    if (!L.response_fits)
+      return detail::config_error(
+          "interfaces[%d] (%s): with cycle sync_before_read the worst case from SYNC to the last TPDO is %.1f us "
+          "(SYNC %.1f + TPDO %.1f + one EMCY in progress), above timing.tpdo_wait_us %u; raise it (below the period), "
+          "use CAN FD or a higher bit rate, or spread the drives over more interfaces",
+          i, c.interfaces[i].name, L.response_us, L.sync_us, L.tpdo_us, c.timing.tpdo_wait_us);
     return detail::config_error(
         "interfaces[%d] (%s): worst-case cycle %.1f us = %.1f %% of the %u us period, above max_bus_load %.0f %% "
         "(%d drives, %d frames: SYNC %.1f + RPDO %.1f + TPDO %.1f + EMCY/heartbeat %.1f us); "

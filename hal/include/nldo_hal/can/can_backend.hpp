@@ -32,11 +32,21 @@
 //             1 kHz y < 57 instead of 114.8; the drive emulator's closed-loop test shows
 //             y = 95.8 diverging and y = 40 holding over CAN
 //             (CanClosedLoop.TheCstDelayHalvesTheObserverGainLimit).
+//     timing.cycle = sync_before_read removes that period (can_master_config.hpp, CanCycle):
+//     read() first takes what arrived during the period (EMCY, heartbeats, late frames: not
+//             a sample), then sends the SYNC and waits, at most timing.tpdo_wait_us (one poll
+//             per interface that still misses a TPDO, no busy loop), for the TPDOs sampled at
+//             it, then judges the drives as above;
+//     write() sends the RPDOs only, configured event-driven (type 255): the drives apply
+//             them on reception. Sample to torque = TPDOs + control step + RPDOs: the HAL's
+//             zero-order hold, and the observer's limit is dt lambda_max < 2 again
+//             (CanClosedLoop.SyncBeforeReadRemovesTheCstDelay: y = 95.8 holds).
 //
 // What a drive (or the drive emulator) must implement for this master: NMT reset communication
 // -> boot-up heartbeat 0x700+id [0x00]; NMT start; SDO expedited upload of 0x6076:0 (u32) and
 // downloads of 0x6060:0 (i8 = 10), 0x1017:0 (u16), 0x1400..0x1403 / 0x1800..0x1803 sub 1
-// (COB-ID, bit 31 = invalid) and sub 2 (transmission type 1), 0x1600.. / 0x1A00.. sub 0..8
+// (COB-ID, bit 31 = invalid) and sub 2 (transmission type 1; RPDOs 255 with sync_before_read),
+// 0x1600.. / 0x1A00.. sub 0..8
 // (written only while the PDO is invalid, as CiA 301 requires), with the dummy objects
 // 0x0005..0x0007 in RPDO mappings when `shared_rpdo` is on (RPDO COB-ID 0x200, a frame longer
 // than the mapping); RPDOs latched and applied at the next SYNC; TPDOs sent on every SYNC
@@ -179,6 +189,10 @@ class CanBackend {
     can_ = CanCounters{};
     sample_counter_ = 0;
     text_[0] = '\0';
+    for (int i = 0; i < kMaxInterfaces; ++i) {
+      tx_fail_run_[i] = 0;
+      tx_short_[i] = tx_no_buffers_[i] = false;
+    }
     const ConfigError ve = validate(config_, N);
     if (!ve.ok) return fail(HalStatus::kInvalidConfig, "%s", ve.text);
     if (transport_count_ != config_.interface_count)
@@ -249,7 +263,7 @@ class CanBackend {
     counters_ = HalCounters{};
     can_ = CanCounters{};
     configured_ = true;
-    send_cycle(nullptr);
+    send_cycle(nullptr, sync_in_write());  // sync_after_write: a SYNC whose TPDOs the first read() finds
     return HalStatus::kOk;
   }
 
@@ -279,7 +293,7 @@ class CanBackend {
       }
       if (all) {
         enabled_ = true;  // torque stays zero until the next write()
-        send_cycle(nullptr);  // a SYNC whose TPDOs the first read() finds
+        send_cycle(nullptr, sync_in_write());  // sync_after_write: a SYNC whose TPDOs the first read() finds
         return HalStatus::kOk;
       }
       if (clock_.now_us() >= deadline) {
@@ -353,11 +367,14 @@ class CanBackend {
       if (drive_[d].nmt != canopen::NmtState::kOperational && drive_[d].seen_heartbeat)
         return fail(HalStatus::kDeviceFault, "reset_fault: drives[%d] (node %d) is not NMT operational: configure again", d, drive_[d].cfg.node_id);
     }
-    for (int i = 0; i < kMaxInterfaces; ++i) tx_fail_run_[i] = 0;
+    for (int i = 0; i < kMaxInterfaces; ++i) {
+      tx_fail_run_[i] = 0;
+      tx_short_[i] = tx_no_buffers_[i] = false;
+    }
     fault_ = CanFault::kNone;
     fault_drive_ = -1;
     fault_interface_ = -1;
-    send_cycle(nullptr);  // as after enable(): the next read() has data
+    send_cycle(nullptr, sync_in_write());  // as after enable(): the next read() has data
     return HalStatus::kOk;
   }
 
@@ -366,7 +383,8 @@ class CanBackend {
     if (!configured_) return HalStatus::kNotConfigured;
     ++counters_.reads;
     const std::uint64_t now = clock_.now_us();
-    receive_and_judge(now, /*in_cycle=*/true);
+    if (sync_in_write()) receive_and_judge(now, /*in_cycle=*/true);
+    else sync_and_collect(now);
     if (fault_ != CanFault::kNone) {
       ++counters_.read_errors;
       if (is_bus_fault(fault_)) return HalStatus::kBusError;
@@ -410,7 +428,7 @@ class CanBackend {
     bool finite = true;
     for (int j = 0; j < N; ++j)
       if (!std::isfinite(Eigen::internal::cast<Scalar, double>(command.torque(j)))) finite = false;
-    send_cycle(finite ? &command : nullptr);
+    send_cycle(finite ? &command : nullptr, sync_in_write());
     if (!finite) {
       ++counters_.malformed;
       ++counters_.write_errors;
@@ -524,6 +542,38 @@ class CanBackend {
   // only updates the drive records.
   void receive_and_judge(std::uint64_t now, bool in_cycle) noexcept {
     for (int d = 0; d < N; ++d) drive_[d].parts_seen = 0;
+    receive_pending(now, in_cycle);
+    judge(now, in_cycle);
+  }
+
+  bool sync_in_write() const noexcept { return config_.timing.cycle == CanCycle::kSyncAfterWrite; }
+
+  // read() with cycle sync_before_read: the period's frames, then SYNC, then the TPDOs sampled
+  // at it (bounded wait), then the same judgement as receive_and_judge().
+  void sync_and_collect(std::uint64_t start) noexcept {
+    receive_pending(start, /*in_cycle=*/true);  // EMCY, heartbeats, late TPDOs: not this sample
+    for (int d = 0; d < N; ++d) drive_[d].parts_seen = 0;
+    for (int i = 0; i < config_.interface_count; ++i) {
+      const CanFrame sync = canopen::sync_frame();
+      account_send(i, tx_[i]->send(&sync, 1), 1, /*cycle_ends=*/false);
+    }
+    const std::uint64_t deadline = start + config_.timing.tpdo_wait_us;
+    // Each pass either completes, finds the deadline passed, or waits for a frame; the pass
+    // bound keeps a clock that does not advance (a test's) from looping forever.
+    for (int pass = 0; pass < 4 * kMaxRxBatches; ++pass) {
+      receive_pending(clock_.now_us(), /*in_cycle=*/true);
+      int waiting_on = -1;
+      for (int d = 0; d < N && waiting_on < 0; ++d)
+        if (drive_[d].parts_seen != drive_[d].parts_needed) waiting_on = drive_[d].cfg.interface;
+      if (waiting_on < 0) break;
+      const std::uint64_t now = clock_.now_us();
+      if (now >= deadline) break;
+      tx_[waiting_on]->wait_readable(static_cast<std::uint32_t>(deadline - now));
+    }
+    judge(clock_.now_us(), /*in_cycle=*/true);
+  }
+
+  void receive_pending(std::uint64_t now, bool in_cycle) noexcept {
     for (int i = 0; i < config_.interface_count; ++i) {
       for (int b = 0; b < kMaxRxBatches; ++b) {
         const CanIoResult r = tx_[i]->receive(rx_buf_, kRxBatch);
@@ -538,6 +588,9 @@ class CanBackend {
       for (int i = 0; i < config_.interface_count; ++i) dropped += static_cast<std::uint32_t>(tx_[i]->rx_dropped());
       can_.kernel_rx_dropped = dropped;
     }
+  }
+
+  void judge(std::uint64_t now, bool in_cycle) noexcept {
     for (int d = 0; d < N; ++d) {
       Drive& v = drive_[d];
       v.fresh = v.parts_seen == v.parts_needed;
@@ -669,9 +722,9 @@ class CanBackend {
   }
 
   // ---- transmit path -----------------------------------------------------------------------------
-  // RPDOs of every drive, then SYNC, per interface; one send() per interface. cmd == nullptr:
-  // zero torque. Torque only while enabled, fault-free and in the enable mask.
-  void send_cycle(const Command* cmd) noexcept {
+  // RPDOs of every drive, then (with_sync) the SYNC, per interface; one send() per interface.
+  // cmd == nullptr: zero torque. Torque only while enabled, fault-free and in the enable mask.
+  void send_cycle(const Command* cmd, bool with_sync = true) noexcept {
     int count[kMaxInterfaces] = {};
     const bool shared = config_.pdos.shared_rpdo;
     if (shared) {
@@ -716,18 +769,30 @@ class CanBackend {
       }
     }
     for (int i = 0; i < config_.interface_count; ++i) {
-      frames_[i][count[i]++] = canopen::sync_frame();
-      const CanIoResult r = tx_[i]->send(frames_[i], count[i]);
-      can_.tx_frames += static_cast<std::uint32_t>(r.frames);
-      if (r.frames < count[i]) {
-        ++can_.tx_failures;
-        if (r.status == CanIoStatus::kNoBuffers || r.status == CanIoStatus::kWouldBlock) ++can_.tx_no_buffers;
-        ++counters_.bus_errors;
-        if (++tx_fail_run_[i] >= config_.timing.max_tx_failure_cycles) latch(CanFault::kTxFailure, -1, i);
-      } else {
-        tx_fail_run_[i] = 0;
-      }
+      if (with_sync) frames_[i][count[i]++] = canopen::sync_frame();
+      account_send(i, tx_[i]->send(frames_[i], count[i]), count[i]);
     }
+  }
+
+  // A send on interface i. A cycle is short when any of its sends was (with sync_before_read
+  // a cycle sends twice: the SYNC in read(), the RPDOs in write(); the cycle ends at write()):
+  // counted once per cycle, and max_tx_failure_cycles short cycles in a row latch kTxFailure.
+  void account_send(int i, const CanIoResult& r, int count, bool cycle_ends = true) noexcept {
+    can_.tx_frames += static_cast<std::uint32_t>(r.frames);
+    if (r.frames < count) {
+      tx_short_[i] = true;
+      if (r.status == CanIoStatus::kNoBuffers || r.status == CanIoStatus::kWouldBlock) tx_no_buffers_[i] = true;
+    }
+    if (!cycle_ends) return;
+    if (tx_short_[i]) {
+      ++can_.tx_failures;
+      if (tx_no_buffers_[i]) ++can_.tx_no_buffers;
+      ++counters_.bus_errors;
+      if (++tx_fail_run_[i] >= config_.timing.max_tx_failure_cycles) latch(CanFault::kTxFailure, -1, i);
+    } else {
+      tx_fail_run_[i] = 0;
+    }
+    tx_short_[i] = tx_no_buffers_[i] = false;
   }
 
   // ---- configure-time helpers (blocking, bounded) --------------------------------------------------
@@ -857,7 +922,8 @@ class CanBackend {
           if ((s = sdo(d, true, map, static_cast<std::uint8_t>(e + 1), entry, 4, nullptr)) != HalStatus::kOk) return s;
         }
         if ((s = sdo(d, true, map, 0, static_cast<std::uint32_t>(m.count), 1, nullptr)) != HalStatus::kOk) return s;
-        if ((s = sdo(d, true, comm, 2, canopen::kTransmissionSyncEvery, 1, nullptr)) != HalStatus::kOk) return s;
+        const std::uint8_t transmission = rx && !sync_in_write() ? canopen::kTransmissionEventDevice : canopen::kTransmissionSyncEvery;
+        if ((s = sdo(d, true, comm, 2, transmission, 1, nullptr)) != HalStatus::kOk) return s;
         if ((s = sdo(d, true, comm, 1, own_cob, 4, nullptr)) != HalStatus::kOk) return s;
       }
     }
@@ -876,6 +942,7 @@ class CanBackend {
   CanFrame rx_buf_[kRxBatch] = {};
   CanFrame frames_[kMaxInterfaces][N * kMaxPdos + 1] = {};
   std::uint32_t tx_fail_run_[kMaxInterfaces] = {};
+  bool tx_short_[kMaxInterfaces] = {}, tx_no_buffers_[kMaxInterfaces] = {};
   HalCounters counters_{};
   CanCounters can_{};
   CanFault fault_ = CanFault::kNone;

@@ -137,8 +137,28 @@ constexpr PdoSet fd_pdo_set() {
   return s;
 }
 
+// When the SYNC goes out in the cycle, and so how long from measurement to actuation:
+//   kSyncAfterWrite  write() sends the RPDOs, then the SYNC; synchronous RPDOs (transmission
+//                    type 1) are applied at that SYNC and the TPDOs sampled at it are what the
+//                    NEXT read() finds: ONE WHOLE PERIOD from sample to torque (the sampled-data
+//                    limit of the observer halves: dt lambda_max(Y M^-1) < 1). Works with every
+//                    CiA 402 drive in CST; the cycle never waits.
+//   kSyncBeforeRead  read() sends the SYNC and waits (bounded by tpdo_wait_us) for the TPDOs
+//                    sampled at it; write() sends event-driven RPDOs (transmission type 255:
+//                    applied on reception). From sample to torque: the TPDO frames + the
+//                    control step + the RPDO frames, a fraction of the period: the loop is the
+//                    simulation's zero-order hold and dt lambda_max < 2 holds again. Needs drives
+//                    that accept RPDO type 255 in CST (most do; some apply the target only at
+//                    SYNC: then use kSyncAfterWrite). The bus-load check also requires SYNC +
+//                    all TPDOs + one acyclic frame to fit in tpdo_wait_us.
+enum class CanCycle : std::uint8_t { kSyncAfterWrite = 0, kSyncBeforeRead = 1 };
+
+constexpr const char* to_string(CanCycle c) { return c == CanCycle::kSyncBeforeRead ? "sync_before_read" : "sync_after_write"; }
+
 struct CanTimingConfig {
   std::uint32_t period_us = 1000;            // control period = SYNC period
+  CanCycle cycle = CanCycle::kSyncAfterWrite;
+  std::uint32_t tpdo_wait_us = 400;          // kSyncBeforeRead: read() waits at most this for the TPDOs
   std::uint32_t boot_timeout_us = 2000000;   // reset communication -> boot-up of every drive
   std::uint32_t sdo_timeout_us = 100000;     // one SDO request -> reply
   std::uint32_t enable_timeout_us = 500000;  // shutdown -> operation enabled, all drives
@@ -288,6 +308,10 @@ inline ConfigError validate(const CanMasterConfig& c, int dof) {
   const CanTimingConfig& t = c.timing;
   if (t.period_us < 100 || t.period_us > 100000) return config_error("timing.period_us: 100 .. 100000 (got %u)", t.period_us);
   if (t.max_missed_cycles < 1) return config_error("timing.max_missed_cycles: must be >= 1");
+  // The wait is taken from the period: what is left is the control step and the RPDOs.
+  if (t.cycle == CanCycle::kSyncBeforeRead && (t.tpdo_wait_us == 0 || t.tpdo_wait_us >= t.period_us))
+    return config_error("timing.tpdo_wait_us: with cycle sync_before_read it must be > 0 and below the period (%u us), got %u",
+                        t.period_us, t.tpdo_wait_us);
   if (t.max_tx_failure_cycles < 1) return config_error("timing.max_tx_failure_cycles: must be >= 1");
   if (t.sdo_timeout_us == 0 || t.boot_timeout_us == 0 || t.enable_timeout_us == 0 || t.fault_reset_timeout_us == 0)
     return config_error("timing: timeouts must be > 0");

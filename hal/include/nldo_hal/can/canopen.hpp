@@ -105,6 +105,7 @@ inline constexpr std::uint16_t kProducerHeartbeatTime = 0x1017;  // u16, ms
 inline constexpr std::uint16_t kConsumerHeartbeatTime = 0x1016;
 inline constexpr std::uint32_t kPdoCobIdInvalid = 0x80000000u;  // bit 31 of sub 1: PDO disabled
 inline constexpr std::uint8_t kTransmissionSyncEvery = 0x01;     // sub 2: act on every SYNC
+inline constexpr std::uint8_t kTransmissionEventDevice = 0xFF;    // sub 2: event-driven (RPDO: act on reception)
 
 // A PDO mapping entry (sub 1..8 of 0x16xx / 0x1Axx): index << 16 | sub << 8 | bit length.
 constexpr std::uint32_t mapping_entry(std::uint16_t index, std::uint8_t sub, std::uint8_t bits) {
