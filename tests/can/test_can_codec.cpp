@@ -255,6 +255,11 @@ TEST(CanConfigJson, ExampleFilesParse) {
   EXPECT_EQ(c.interfaces[0].data_bitrate, 5000000u);
   EXPECT_EQ(c.pdos.tpdo_count, 1);  // FD: one 10-byte TPDO
   EXPECT_EQ(c.pdos.tpdo[0].bytes(), 10);
+  EXPECT_EQ(c.timing.cycle, CanCycle::kSyncAfterWrite);  // the default
+  ASSERT_TRUE(load_can_config(config_path("scara_fd_sync_before_read.json").c_str(), c).ok);
+  EXPECT_EQ(c.timing.cycle, CanCycle::kSyncBeforeRead);
+  EXPECT_EQ(c.timing.tpdo_wait_us, 500u);
+  EXPECT_TRUE(compute_bus_load(c).fits);
 }
 
 struct BadCase {
