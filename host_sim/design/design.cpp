@@ -82,6 +82,12 @@ Spec parse_spec(const std::string& text, const std::string& origin, const Robot&
   if (!j.contains("sample_period_s")) bad(origin, "sample_period_s", "missing");
   s.period_s = num(j, "sample_period_s", origin);
   if (!(s.period_s > 0.0 && s.period_s <= 1.0)) bad(origin, "sample_period_s", "must be in (0, 1] s (a period, not a rate in Hz)");
+  if (j.contains("actuation_delay_periods")) {
+    const double delay = num(j, "actuation_delay_periods", origin);
+    if (delay != 0.0 && delay != 1.0)
+      bad(origin, "actuation_delay_periods", "must be 0 (zero-order hold) or 1 (CiA 402 CST, SYNC after the RPDOs)");
+    s.actuation_delay_periods = static_cast<int>(delay);
+  }
   const bool needs_beta = s.method != Method::kLmiMaxRate && s.method != Method::kGiven;
   if (j.contains("beta")) s.beta = num(j, "beta", origin);
   else if (needs_beta) bad(origin, "beta", "missing (minimum convergence rate, 1/s)");
@@ -420,8 +426,12 @@ void sampled_data_check(const std::vector<std::unique_ptr<DynModel>>& models, co
                         const Bounds& b, Design& d) {
   const int n = static_cast<int>(d.y.rows());
   const double dt = spec.period_s;
-  d.sd_limit = 2.0 / dt;
-  // Frozen-q check: rho(I - dt Y M^-1(q)) < 1 on the bounds grid (the same dense grid).
+  const bool delayed = spec.actuation_delay_periods == 1;
+  d.sd_dt_lambda_limit = delayed ? 1.0 : 2.0;
+  d.sd_limit = d.sd_dt_lambda_limit / dt;
+  // Frozen-q check on the bounds grid (the same dense grid), per eigenvalue l of Y M^-1(q):
+  // no delay, e+ = (1 - dt l) e: |1 - dt l| < 1. One period of delay, e+ = e - dt l e-: the
+  // roots z of z^2 - z + dt l = 0 inside the unit circle (for real l: 0 < dt l < 1).
   const long per = b.points_per_axis.empty() ? 1 : b.points_per_axis[0];
   (void)per;
   double lam = 0, rho = 0, mult = 1;
@@ -447,7 +457,12 @@ void sampled_data_check(const std::vector<std::unique_ptr<DynModel>>& models, co
           lam = std::abs(l);
           mult = (1.0 - dt * l).real();
         }
-        rho = std::max(rho, std::abs(1.0 - dt * l));
+        if (delayed) {
+          const std::complex<double> root = std::sqrt(1.0 - 4.0 * dt * l);
+          rho = std::max({rho, std::abs(0.5 * (1.0 + root)), std::abs(0.5 * (1.0 - root))});
+        } else {
+          rho = std::max(rho, std::abs(1.0 - dt * l));
+        }
       }
     }
   }
@@ -460,7 +475,7 @@ void sampled_data_check(const std::vector<std::unique_ptr<DynModel>>& models, co
                                                  : d.y_norm / sigma1;
   // Symmetric Y > 0: eig(Y M^-1) are real in (0, lambda_max(Y)/sigma1]: the certified test is
   // dt * lambda_max(Y) / sigma1 < 2; otherwise only the sampled spectral radius.
-  d.sd_ok = rho < 1.0 && (!symmetric || dt * d.sd_bound < 2.0);
+  d.sd_ok = rho < 1.0 && (!symmetric || dt * d.sd_bound < d.sd_dt_lambda_limit);
   const double sigma2 = spec.use_margin ? b.sigma2.bound : b.sigma2.sampled;
   const double zeta = spec.use_margin ? b.zeta.bound : b.zeta.sampled;
   const double xn2 = d.x_norm * d.x_norm;

@@ -89,6 +89,10 @@ struct Spec {
   double beta = 1.0;          // required minimum rate, 1/s
   double nu = 0.0;            // cap on Y of (54), 0 = none
   double period_s = 1e-3;     // sample period
+  // Whole periods from the sample to the torque it produces: 0 for the HAL's zero-order hold
+  // (simulation, CAN with cycle sync_before_read), 1 for CiA 402 CST with the SYNC after the
+  // RPDOs (cycle sync_after_write): the sampled-data limit is then dt lambda_max < 1, not 2.
+  int actuation_delay_periods = 0;
   VectorXd q_min, q_max, qd_max, disturbance_max;
   long grid_points = 20001;   // total budget of the dense workspace grid
   long lmi_grid_points = 64;  // q samples per design round of the sampled LMI
@@ -177,7 +181,8 @@ struct Design {
   // sampled-data check
   double sd_lambda_max = 0;         // max over grid of max |lambda(Y M^-1)| (sampled)
   double sd_bound = 0;              // certified: lambda_max(Y)/sigma1 (symmetric Y >= 0)
-  double sd_limit = 0;              // 2 / dt
+  double sd_limit = 0;              // 2 / dt (1 / dt with one period of actuation delay)
+  double sd_dt_lambda_limit = 2;    // 2, or 1 with one period of actuation delay
   double sd_multiplier = 0;         // worst 1 - dt lambda (the ringing mode)
   double sd_spectral_radius = 0;    // max rho(I - dt Y M^-1)
   bool sd_ok = false;

@@ -98,10 +98,11 @@ std::string report_text(const Robot& r, const Spec& s, const Bounds& b, const De
   o << "  Theorem 2 (kappa = " << s.kappa << ", theta = " << s.theta << "): ball radius " << d.ball_radius
     << ", rate " << d.rate_theorem2 << " /s\n";
   o << "  noise gain ||L|| <= ||Y|| / sigma1 = " << d.noise_gain << "\n\n";
-  o << "Sampled-data check at dt = " << s.period_s << " s: need dt lambda_max(Y M^-1) < 2\n";
-  o << "  sampled max |lambda(Y M^-1)| = " << d.sd_lambda_max << " (limit 2/dt = " << d.sd_limit
+  o << "Sampled-data check at dt = " << s.period_s << " s, actuation delay " << s.actuation_delay_periods
+    << " period(s): need dt lambda_max(Y M^-1) < " << d.sd_dt_lambda_limit << "\n";
+  o << "  sampled max |lambda(Y M^-1)| = " << d.sd_lambda_max << " (limit " << d.sd_dt_lambda_limit << "/dt = " << d.sd_limit
     << "), certified bound " << d.sd_bound << "\n";
-  o << "  dt lambda = " << s.period_s * d.sd_bound << ", margin " << 2.0 - s.period_s * d.sd_bound
+  o << "  dt lambda = " << s.period_s * d.sd_bound << ", margin " << d.sd_dt_lambda_limit - s.period_s * d.sd_bound
     << "; worst multiplier 1 - dt lambda = " << d.sd_multiplier << ", spectral radius " << d.sd_spectral_radius
     << " -> " << (d.sd_ok ? "STABLE" : "UNSTABLE") << "\n";
   o << "  guaranteed rate of the sampled observer (forward Euler, O(dt^2) terms of W bounded): "
@@ -138,8 +139,10 @@ std::string report_json(const Robot& r, const Spec& s, const Bounds& b, const De
                  {"theorem2", {{"kappa", s.kappa}, {"theta", s.theta}, {"ball_radius", d.ball_radius}, {"rate", d.rate_theorem2}}},
                  {"noise_gain_bound", d.noise_gain}};
   j["sampled_data"] = {{"period_s", s.period_s}, {"lambda_max_sampled", d.sd_lambda_max},
-                       {"lambda_max_bound", d.sd_bound}, {"limit_2_over_dt", d.sd_limit},
-                       {"dt_lambda", s.period_s * d.sd_bound}, {"margin", 2.0 - s.period_s * d.sd_bound},
+                       {"lambda_max_bound", d.sd_bound}, {"limit_2_over_dt", 2.0 / s.period_s},
+                       {"actuation_delay_periods", s.actuation_delay_periods}, {"dt_lambda_limit", d.sd_dt_lambda_limit},
+                       {"limit_over_dt", d.sd_limit},
+                       {"dt_lambda", s.period_s * d.sd_bound}, {"margin", d.sd_dt_lambda_limit - s.period_s * d.sd_bound},
                        {"worst_multiplier", d.sd_multiplier}, {"spectral_radius", d.sd_spectral_radius},
                        {"stable", d.sd_ok}, {"rate_sampled_data", d.rate_sampled_data}};
   json items = json::array();
@@ -215,13 +218,15 @@ int run(int argc, const char* const* argv, std::string& out, std::string& err) {
   const std::string usage =
       "usage: nldo_design (--robot ROBOT.json | --urdf ARM.urdf --base LINK --tip LINK) --spec SPEC.json\n"
       "                   [--method M] [--beta B] [--nu V] [--y Y]\n"
-      "                   [--period S] [--json FILE] [--header FILE] [--namespace NS] [--quiet]\n"
+      "                   [--period S] [--actuation-delay 0|1] [--json FILE] [--header FILE] [--namespace NS] [--quiet]\n"
       "                   [--verify [--verify-duration S] [--verify-substeps K]]\n"
       "  --verify: closed-loop simulation of the design (plant RK4 at K substeps per sample, default 10)\n"
       "            printing the measured convergence rate next to the designed one; exit 4 if the\n"
-      "            Lyapunov envelope is violated or the run leaves the design's boxes.\n";
+      "            Lyapunov envelope is violated or the run leaves the design's boxes.\n"
+      "  --actuation-delay 1: one whole period from sample to torque (CiA 402 CST, SYNC after the\n"
+      "            RPDOs): the sampled-data check needs dt lambda_max(Y M^-1) < 1 instead of 2.\n";
   std::string robot_path, spec_path, json_path, header_path, ns, method, urdf_path, base_link, tip_link;
-  double beta = -1, nu = -1, y = -1, period = -1;
+  double beta = -1, nu = -1, y = -1, period = -1, delay = -1;
   bool quiet = false, verify = false;
   VerifyOptions vopt;
   try {
@@ -254,6 +259,7 @@ int run(int argc, const char* const* argv, std::string& out, std::string& err) {
       else if (a == "--nu") nu = number(next());
       else if (a == "--y") y = number(next());
       else if (a == "--period") period = number(next());
+      else if (a == "--actuation-delay") delay = number(next());
       else if (a == "--quiet") quiet = true;
       else if (a == "--verify") verify = true;
       else if (a == "--verify-duration") vopt.duration_s = number(next());
@@ -292,7 +298,11 @@ int run(int argc, const char* const* argv, std::string& out, std::string& err) {
     if (nu > 0) sj["nu"] = nu;
     if (y > 0) { sj["y"] = y; if (method.empty()) sj["method"] = "given"; }
     if (period > 0) sj["sample_period_s"] = period;
+    if (delay >= 0) sj["actuation_delay_periods"] = delay;
     const Spec spec = parse_spec(sj.dump(), spec_path, robot);
+    if (verify && spec.actuation_delay_periods != 0)
+      throw DesignError("--verify simulates the zero-order-hold loop only (its envelope argument has no delay); the "
+                        "delayed CAN loop is checked by the CanClosedLoop tests");
     const auto models = make_models(robot, spec.parameter_box);
     const Bounds b = compute_bounds(models, spec.q_min, spec.q_max, spec.qd_max, spec.grid_points);
     Design d = design_observer(models, robot, spec, b);
@@ -307,9 +317,11 @@ int run(int argc, const char* const* argv, std::string& out, std::string& err) {
     if (!d.sd_ok) {
       std::ostringstream os;
       os << std::setprecision(6) << "design REFUSED: unstable at the configured rate: dt * lambda_max(Y M^-1) = "
-         << spec.period_s * std::max(d.sd_bound, d.sd_lambda_max) << " >= 2 (need Y below 2 sigma1 / dt = "
-         << 2.0 * (spec.use_margin ? b.sigma1.bound : b.sigma1.sampled) / spec.period_s
-         << " for Y = y I, or a shorter sample period)\n";
+         << spec.period_s * std::max(d.sd_bound, d.sd_lambda_max) << " >= " << d.sd_dt_lambda_limit << " (need Y below "
+         << d.sd_dt_lambda_limit << " sigma1 / dt = " << d.sd_dt_lambda_limit * (spec.use_margin ? b.sigma1.bound : b.sigma1.sampled) / spec.period_s
+         << " for Y = y I, or a shorter sample period"
+         << (spec.actuation_delay_periods == 1 ? "; or remove the period of actuation delay: CAN cycle sync_before_read" : "")
+         << ")\n";
       err += os.str();
       return 3;
     }

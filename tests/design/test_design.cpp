@@ -119,6 +119,36 @@ TEST(DesignSampledData, AcceptsY95_8RejectsY120AtOneKilohertz) {
   EXPECT_EQ(run_tool(a, out, err), 0) << err;
 }
 
+// One whole period from sample to torque (CiA 402 CST with the SYNC after the RPDOs): the
+// recursion e+ = e - dt l e- is stable only for dt l < 1, so the limit for Y = y I halves to
+// sigma1 / dt = 57.4 at 1 kHz. The paper's 95.8 is refused, 40 (the CAN test's) accepted; the
+// in-process loop shows both (CanClosedLoop.TheCstDelayHalvesTheObserverGainLimit).
+TEST(DesignSampledData, OnePeriodOfActuationDelayHalvesTheLimit) {
+  std::string out, err;
+  const std::vector<std::string> base = {"--robot", kRobots + "/scara.json", "--spec", kSpecs + "/scara_beta6.json",
+                                         "--actuation-delay", "1"};
+  std::vector<std::string> a = base;
+  a.insert(a.end(), {"--y", "95.8"});
+  EXPECT_EQ(run_tool(a, out, err), 3);
+  EXPECT_NE(err.find(">= 1 (need Y below 1 sigma1 / dt = 57.39"), std::string::npos) << err;
+  EXPECT_NE(err.find("cycle sync_before_read"), std::string::npos) << err;
+  a = base;
+  a.insert(a.end(), {"--y", "40"});
+  out.clear();
+  err.clear();
+  EXPECT_EQ(run_tool(a, out, err), 0) << err;
+  EXPECT_NE(out.find("actuation delay 1 period(s): need dt lambda_max(Y M^-1) < 1"), std::string::npos) << out;
+  a.insert(a.end(), {"--verify"});
+  err.clear();
+  EXPECT_EQ(run_tool(a, out, err), 2) << err;
+  EXPECT_NE(err.find("--verify simulates the zero-order-hold loop only"), std::string::npos) << err;
+  a = base;
+  a.insert(a.end(), {"--y", "40", "--actuation-delay", "2"});
+  err.clear();
+  EXPECT_NE(run_tool(a, out, err), 0);
+  EXPECT_NE(err.find("'actuation_delay_periods': must be 0 (zero-order hold) or 1"), std::string::npos) << err;
+}
+
 // --- 5. LMIs on CSDP ---------------------------------------------------------------------------
 
 TEST(DesignLmi, MinGainForRateBetaReproduces58) {
