@@ -1,7 +1,11 @@
 # The Linux joint-controller application (firmware/linux/): a real-time runner
 # around ControlLoop with the backend chosen at build time, one main per backend. Host (and
-# aarch64-linux) only. Built: the simulation main nldo_joint_controller. The backend-independent
-# pieces (configuration, command line, real-time setup) are one small library.
+# aarch64-linux) only. Built: the simulation main nldo_joint_controller, and when their backend
+# libraries exist the CAN main nldo_joint_controller_can (nldo_can: SocketCAN + the machine
+# JSON) and the Omni main nldo_joint_controller_omni (nldo_omni: libraw1394 + the calibration
+# file). A build without them (a cross sysroot without libraw1394, hal/ not added) skips those
+# mains. The backend-independent pieces (configuration, command line, real-time setup) are one
+# small library; each backend section's reader is a small library of its own.
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 
@@ -20,3 +24,23 @@ target_link_libraries(nldo_linux_app
 # Simulation backend: the SCARA of section 5 in real time.
 add_executable(nldo_joint_controller ${CMAKE_CURRENT_LIST_DIR}/linux/main_sim.cpp)
 target_link_libraries(nldo_joint_controller PRIVATE nldo_linux_app nldo::sim nldo::hal nldo_build_flags)
+
+# CAN main: the SCARA on CiA 402 drives over SocketCAN.
+if(TARGET nldo_can)
+  add_library(nldo_linux_app_can STATIC ${CMAKE_CURRENT_LIST_DIR}/linux/can_section.cpp)
+  target_link_libraries(nldo_linux_app_can PUBLIC nldo_linux_app nldo_can PRIVATE nlohmann_json::nlohmann_json nldo_build_flags)
+  add_executable(nldo_joint_controller_can ${CMAKE_CURRENT_LIST_DIR}/linux/main_can.cpp)
+  target_link_libraries(nldo_joint_controller_can PRIVATE nldo_linux_app_can nldo::hal nldo_build_flags)
+else()
+  message(STATUS "nldo: nldo_can not built here: nldo_joint_controller_can skipped")
+endif()
+
+# Omni main: the PHANToM (joints 1 and 3) over FireWire.
+if(TARGET nldo_omni)
+  add_library(nldo_linux_app_omni STATIC ${CMAKE_CURRENT_LIST_DIR}/linux/omni_section.cpp)
+  target_link_libraries(nldo_linux_app_omni PUBLIC nldo_linux_app nldo_omni PRIVATE nlohmann_json::nlohmann_json nldo_build_flags)
+  add_executable(nldo_joint_controller_omni ${CMAKE_CURRENT_LIST_DIR}/linux/main_omni.cpp)
+  target_link_libraries(nldo_joint_controller_omni PRIVATE nldo_linux_app_omni nldo::hal nldo_build_flags)
+else()
+  message(STATUS "nldo: nldo_omni not built here (libraw1394-dev missing?): nldo_joint_controller_omni skipped")
+endif()

@@ -3,6 +3,7 @@
 #include "nldo_fw/linux/app_config.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <initializer_list>
 #include <limits>
@@ -141,6 +142,33 @@ void parse_sim(Reader& r, const json& s, const std::string& path, SimSection& ou
   r.boolean(s, path, "homed", out.homed);
 }
 
+void parse_reference(Reader& r, const json& s, ReferenceSection& out) {
+  const std::string path = "reference";
+  if (!s.is_object()) {
+    r.fail(path, "expected an object");
+    return;
+  }
+  std::string kind;
+  if (!r.string(s, path, "kind", true, kind)) return;
+  if (kind == "hold") {
+    if (!r.only_keys(s, path, {"kind"})) return;
+    out.kind = ReferenceKind::kHold;
+  } else if (kind == "move") {
+    if (!r.only_keys(s, path, {"kind", "target", "duration_s"})) return;
+    out.kind = ReferenceKind::kMove;
+    r.numbers(s, path, "target", true, false, -1e6, 1e6, out.target);
+    r.number(s, path, "duration_s", true, 1e-3, 1e6, out.duration_s);
+  } else if (kind == "sinusoid") {
+    if (!r.only_keys(s, path, {"kind", "amplitude", "frequency_hz", "ramp_s"})) return;
+    out.kind = ReferenceKind::kSinusoid;
+    r.numbers(s, path, "amplitude", true, false, -1e3, 1e3, out.amplitude);
+    r.numbers(s, path, "frequency_hz", true, false, 0.0, 1e3, out.frequency_hz);
+    r.number(s, path, "ramp_s", false, 0.0, 1e6, out.ramp_s);
+  } else {
+    r.fail("reference.kind", "expected \"hold\", \"move\" or \"sinusoid\" (got \"" + kind + "\")");
+  }
+}
+
 }  // namespace
 
 ConfigStatus parse_app_config(const std::string& json_text, const std::string& expected_backend, AppConfig& out) {
@@ -152,7 +180,7 @@ ConfigStatus parse_app_config(const std::string& json_text, const std::string& e
   }
   AppConfig c;
   Reader r;
-  r.only_keys(j, "", {"period_us", "realtime", "run", "controller", "loop", "telemetry", "backend"});
+  r.only_keys(j, "", {"period_us", "realtime", "run", "controller", "loop", "telemetry", "reference", "backend"});
 
   std::int64_t i64 = 0;
   if (r.integer(j, "", "period_us", true, 50, 1000000, i64)) c.period_us = static_cast<std::uint32_t>(i64);
@@ -206,6 +234,8 @@ ConfigStatus parse_app_config(const std::string& json_text, const std::string& e
   if (const json* tel = r.child(j, "", "telemetry", true); tel != nullptr && r.only_keys(*tel, "telemetry", {"path"}))
     r.string(*tel, "telemetry", "path", true, c.telemetry_path);
 
+  if (const json* ref = r.child(j, "", "reference", false); ref != nullptr) parse_reference(r, *ref, c.reference);
+
   if (const json* be = r.child(j, "", "backend", true); be != nullptr) {
     if (!be->is_object() || be->size() != 1) {
       r.fail("backend", "expected an object with exactly one key, the backend (\"" + expected_backend + "\")");
@@ -220,6 +250,10 @@ ConfigStatus parse_app_config(const std::string& json_text, const std::string& e
         c.backend_section_json = be->begin().value().dump();
         if (c.backend == "sim") parse_sim(r, be->begin().value(), p, c.sim);
         else if (c.backend != "can" && c.backend != "omni") r.fail(p, "unknown backend (sim, can, omni)");
+        else if (c.reference.kind == ReferenceKind::kNone)
+          r.fail("reference", "missing (required for the " + c.backend +
+                                  " backend: a real arm must start from its first measured position; "
+                                  "e.g. {\"kind\": \"hold\"})");
       }
     }
   }
@@ -259,9 +293,39 @@ ConfigStatus check_joint_count(const AppConfig& c, int dof) {
     for (std::size_t i = 0; i < n; ++i)
       if (!(c.q_min[i] < c.q_max[i]))
         return {false, "controller.q_min[" + std::to_string(i) + "]: must be below controller.q_max[" + std::to_string(i) + "]"};
+  const ReferenceSection& ref = c.reference;
+  for (const ConfigStatus& s : {need(ref.target, "reference.target", true), need(ref.amplitude, "reference.amplitude", true),
+                                need(ref.frequency_hz, "reference.frequency_hz", true)})
+    if (!s.ok) return s;
+  if (!ref.target.empty())
+    for (std::size_t i = 0; i < n; ++i)
+      if ((!c.q_min.empty() && ref.target[i] < c.q_min[i]) || (!c.q_max.empty() && ref.target[i] > c.q_max[i]))
+        return {false, "reference.target[" + std::to_string(i) + "]: outside controller.q_min/q_max"};
   if (dof < 32 && c.enable_mask >= (1u << dof))
     return {false, "loop.enable_mask: has bits beyond joint " + std::to_string(dof - 1)};
   return {};
+}
+
+int load_cli_and_config(int argc, const char* const* argv, const char* program, const char* backend, int dof,
+                        const char* backend_help, CliOptions& cli, AppConfig& config) {
+  if (const CliStatus s = parse_cli(argc, argv, cli); !s.ok) {
+    std::fprintf(stderr, "%s: %s\n%s", program, s.error.c_str(), cli_usage());
+    return kExitUsage;
+  }
+  if (cli.help) {
+    std::fputs(cli_usage(), stdout);
+    if (backend_help != nullptr) std::fputs(backend_help, stdout);
+    return kExitOk;
+  }
+  if (const ConfigStatus s = load_app_config(cli.config_path, backend, config); !s.ok) {
+    std::fprintf(stderr, "%s: %s\n", program, s.error.c_str());
+    return kExitConfig;
+  }
+  if (const ConfigStatus s = check_joint_count(config, dof); !s.ok) {
+    std::fprintf(stderr, "%s: %s: %s\n", program, cli.config_path.c_str(), s.error.c_str());
+    return kExitConfig;
+  }
+  return -1;
 }
 
 }  // namespace nldo::fw::linux_app

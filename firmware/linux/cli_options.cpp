@@ -9,14 +9,17 @@
 namespace nldo::fw::linux_app {
 
 const char* cli_usage() {
-  return "usage: nldo_joint_controller --config FILE [--duration S | --cycles N] [--allow-non-rt]\n"
+  return "usage: nldo_joint_controller[_can|_omni] --config FILE [--duration S | --cycles N] [--allow-non-rt]\n"
          "                             [--telemetry PATH] [--help]\n"
-         "  --config FILE    JSON configuration (period_us, realtime, controller, loop, telemetry, backend)\n"
+         "  --config FILE    JSON configuration (period_us, realtime, run, controller, loop, telemetry,\n"
+         "                   reference, backend); the backend section is the binary's: sim, can or omni\n"
          "  --duration S     run S seconds of cycles (0: until SIGINT/SIGTERM); overrides run.duration_s\n"
          "  --cycles N       run N cycles (0: until SIGINT/SIGTERM); overrides run.cycles\n"
          "  --allow-non-rt   continue with SCHED_OTHER if SCHED_FIFO / mlockall are refused (default: refuse)\n"
          "  --telemetry PATH write the telemetry CSV to PATH instead of telemetry.path\n"
-         "exit status: 0 ok, 1 usage, 2 configuration, 3 real-time setup refused, 4 fault, 5 telemetry I/O\n";
+         "exit status: 0 ok, 1 usage, 2 configuration (file, or the device does not match it), 3 real-time\n"
+         "  setup refused, 4 fault (named on stderr; torque zeroed, drives disabled), 5 telemetry I/O,\n"
+         "  6 hardware missing or not answering (CAN interface, drives, FireWire port, Omni)\n";
 }
 
 CliStatus parse_cli(int argc, const char* const* argv, CliOptions& out) {

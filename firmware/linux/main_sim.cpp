@@ -1,10 +1,12 @@
 // nldo_joint_controller, simulation backend: the SCARA of section 5 (host_sim's stick-slip
 // plant behind SimBackend) run in real time by the Linux application, following the
-// pick-and-place reference (65). The whole backend-specific part is this file; a SocketCAN or
-// Omni main builds its backend from the config's backend section and makes the same call.
+// pick-and-place reference (65), or, when the configuration has a "reference" section, that
+// real-arm reference (arm_reference.hpp: from the first measured position). The whole
+// backend-specific part is this file; main_can.cpp and main_omni.cpp make the same call.
 #include <cstdio>
 
 #include "nldo_fw/linux/app_config.hpp"
+#include "nldo_fw/linux/arm_reference.hpp"
 #include "nldo_fw/linux/cli_options.hpp"
 #include "nldo_fw/linux/joint_controller_app.hpp"
 #include "nldo_sim/scara_study.hpp"  // sim::ScaraPlant
@@ -14,19 +16,10 @@
 int main(int argc, char** argv) {
   namespace app = nldo::fw::linux_app;
   app::CliOptions cli;
-  if (const app::CliStatus s = app::parse_cli(argc, argv, cli); !s.ok) {
-    std::fprintf(stderr, "nldo_joint_controller: %s\n%s", s.error.c_str(), app::cli_usage());
-    return app::kExitUsage;
-  }
-  if (cli.help) {
-    std::fputs(app::cli_usage(), stdout);
-    return app::kExitOk;
-  }
   app::AppConfig config;
-  if (const app::ConfigStatus s = app::load_app_config(cli.config_path, "sim", config); !s.ok) {
-    std::fprintf(stderr, "nldo_joint_controller: %s\n", s.error.c_str());
-    return app::kExitConfig;
-  }
+  if (const int exit_status = app::load_cli_and_config(argc, argv, "nldo_joint_controller", "sim", 4, nullptr, cli, config);
+      exit_status >= 0)
+    return exit_status;
 
   using V4 = nldo::Vec<double, 4>;
   const nldo::model::Scara<double> model;  // Table 2: plant and controller model are the same
@@ -44,5 +37,7 @@ int main(int argc, char** argv) {
   const auto reference = [&](std::uint64_t k) {
     return nldo::sim::pick_and_place<4>(theta_final, trajectory_s, static_cast<double>(k) * dt);
   };
+  if (config.reference.kind != app::ReferenceKind::kNone)
+    return app::run_joint_controller(config, cli, backend, model, app::ArmReference<4>(config.reference), "sim");
   return app::run_joint_controller(config, cli, backend, model, reference, "sim");
 }

@@ -6,6 +6,15 @@
 #   firmware.linux_app.sigint_shutdown the real binary, until SIGINT (sent after 0.5 s): exit 0,
 #                                      zero torque + disable, telemetry complete
 #   firmware.linux_app.bad_config      the real binary refuses a bad file (exit 2, names the field)
+#   nldo_firmware_linux_backend_tests  GoogleTest: the can/omni sections, the "reference" section,
+#                                      the real-arm reference from the first measured sample
+#   firmware.linux_app.can_refuses_sim_config   exit 2, the sim section named
+#   firmware.linux_app.can_missing_interface    exit 6, the interface named (host: no SocketCAN)
+#   firmware.linux_app.omni_no_firewire         exit 6, the cause named (real libraw1394, 0 ports)
+#   firmware.linux_app.can_vcan_vm              in the vcan VM: nldo_can_emulator + the controller
+#                                               (closed loop, an injected drive silence, a
+#                                               missing interface), then on the host:
+#   firmware.linux_app.can_vcan_{closed_loop,fault,missing}_check   (check_can_vm.cmake)
 #   firmware.aarch64.configure/.build  core_link_check.cpp + host_shim.cpp (tests/cross, by path)
 #                                      cross-built with toolchain/aarch64-linux-gnu.cmake
 #   firmware.aarch64.bit_exact_vs_host its float/double/Q16.16 digests under qemu-aarch64 equal
@@ -62,3 +71,85 @@ if(NLDO_SETPRIV)
   set_tests_properties(firmware.linux_app.refuses_without_rt firmware.linux_app.allow_non_rt_runs PROPERTIES TIMEOUT 60)
 endif()
 set_tests_properties(firmware.linux_app.run_300_cycles firmware.linux_app.bad_config PROPERTIES TIMEOUT 60)
+# The sim binary with a "reference" section (a 0.3 s move from the first measured position):
+# the same runner path as the CAN and Omni binaries, on the host.
+add_test(NAME firmware.linux_app.sim_with_arm_reference
+  COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:nldo_joint_controller>
+          -DCONFIG=${CMAKE_CURRENT_SOURCE_DIR}/backends/scara_sim_move.json
+          -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/sim_move -DCYCLES=500
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/run_app.cmake)
+set_tests_properties(firmware.linux_app.sim_with_arm_reference PROPERTIES TIMEOUT 60)
+
+# ---- the CAN and Omni mains ------------------------------------------------------------------
+if(TARGET nldo_joint_controller_can AND TARGET nldo_joint_controller_omni)
+  nldo_add_gtest(nldo_firmware_linux_backend_tests SOURCES test_linux_app_backends.cpp
+    LIBS nldo_linux_app_can nldo_linux_app_omni nldo::sim nldo::hal nldo_firmware)
+  target_compile_definitions(nldo_firmware_linux_backend_tests PRIVATE
+    NLDO_CONFIG_DIR="${PROJECT_SOURCE_DIR}/firmware/linux/config" NLDO_TEST_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+endif()
+
+if(TARGET nldo_joint_controller_can)
+  add_test(NAME firmware.linux_app.can_refuses_sim_config
+    COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:nldo_joint_controller_can>
+            -DCONFIG=${PROJECT_SOURCE_DIR}/firmware/linux/config/scara_sim.json
+            -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/can_sim_config -DEXPECT_EXIT=2
+            "-DEXPECT_STDERR=backend.sim: this binary is built for the \"can\" backend"
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/run_app.cmake)
+  # On this host the kernel has no SocketCAN at all; on one with CAN the message is "no such
+  # interface" (the VM run below checks that one). Either way: exit 6, the interface named.
+  add_test(NAME firmware.linux_app.can_missing_interface
+    COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:nldo_joint_controller_can>
+            -DCONFIG=${CMAKE_CURRENT_SOURCE_DIR}/backends/missing_interface.json
+            -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/can_missing -DEXPECT_EXIT=6
+            "-DEXPECT_STDERR=backend.can.interfaces[0] (vcan7): cannot open: "
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/run_app.cmake)
+  set_tests_properties(firmware.linux_app.can_refuses_sim_config firmware.linux_app.can_missing_interface PROPERTIES TIMEOUT 60)
+endif()
+
+if(TARGET nldo_joint_controller_omni)
+  # The real libraw1394 on a machine without FireWire: 0 ports, errno 19.
+  add_test(NAME firmware.linux_app.omni_no_firewire
+    COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:nldo_joint_controller_omni>
+            -DCONFIG=${PROJECT_SOURCE_DIR}/firmware/linux/config/omni.json
+            -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/omni_no_firewire -DEXPECT_EXIT=6
+            "-DEXPECT_STDERR=backend.omni: transport failure: FireWire port 0: no such FireWire port (libraw1394 found 0 ports"
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/run_app.cmake)
+  set_tests_properties(firmware.linux_app.omni_no_firewire PROPERTIES TIMEOUT 60)
+endif()
+
+# The vcan VM run. The controller and the emulator are rebuilt for it WITHOUT the sanitizers (the
+# project's warnings as errors kept) at -O2, from the same sources: under TCG an ASan build of the
+# plant costs ~30 ms per 1 ms cycle (tests/can_emulator measured it). The same code runs
+# sanitized in the host tests above. The VM gets 2 CPUs so the two processes run side by side.
+include(${PROJECT_SOURCE_DIR}/tests/vcan/NldoVcanVm.cmake)
+if(TARGET nldo_joint_controller_can AND TARGET nldo_can_emulator AND NLDO_VCAN_TESTS)
+  find_package(nlohmann_json 3 REQUIRED)
+  find_package(Threads REQUIRED)
+  set(vm_flags -O2 -Wall -Wextra -Wpedantic -Wshadow -Wold-style-cast -Wnull-dereference -Wdouble-promotion -Wformat=2 -Werror)
+  set(fw ${PROJECT_SOURCE_DIR}/firmware/linux)
+  set(can_src ${PROJECT_SOURCE_DIR}/hal/src/can/socketcan_transport.cpp ${PROJECT_SOURCE_DIR}/hal/src/can/can_config_json.cpp)
+  add_executable(nldo_vm_joint_controller_can ${fw}/main_can.cpp ${fw}/can_section.cpp ${fw}/app_config.cpp
+                 ${fw}/cli_options.cpp ${fw}/realtime.cpp ${can_src})
+  target_include_directories(nldo_vm_joint_controller_can PRIVATE ${fw}/include)
+  target_link_libraries(nldo_vm_joint_controller_can PRIVATE nldo_firmware nldo_hal nlohmann_json::nlohmann_json Threads::Threads)
+  add_executable(nldo_vm_can_emulator ${PROJECT_SOURCE_DIR}/host_sim/can_emulator/main.cpp ${can_src})
+  target_link_libraries(nldo_vm_can_emulator PRIVATE nldo::can_emulator nldo_hal nlohmann_json::nlohmann_json)
+  foreach(t nldo_vm_joint_controller_can nldo_vm_can_emulator)
+    target_compile_options(${t} PRIVATE ${vm_flags})
+    target_compile_definitions(${t} PRIVATE EIGEN_NO_MALLOC)
+  endforeach()
+  set(vm_out ${CMAKE_CURRENT_BINARY_DIR}/vcan-out/can_vcan_vm)
+  # The drive silence starts at the emulator's SYNC period 100: ~2 s into the 6 s run.
+  add_test(NAME firmware.linux_app.can_vcan_vm
+    COMMAND ${NLDO_VCAN_VM_SCRIPTS}/run.sh --cache ${NLDO_VCAN_VM_CACHE} --outdir ${vm_out} --timeout 150 --smp 2
+            --interfaces 1 --mtu 16 --
+            /bin/sh ${CMAKE_CURRENT_SOURCE_DIR}/vcan_can_run.sh $<TARGET_FILE:nldo_vm_can_emulator>
+            $<TARGET_FILE:nldo_vm_joint_controller_can> ${CMAKE_CURRENT_SOURCE_DIR}/backends ${vm_out}/runs 100)
+  set_tests_properties(firmware.linux_app.can_vcan_vm PROPERTIES TIMEOUT 180 FIXTURES_REQUIRED vcan_vm
+                       FIXTURES_SETUP firmware_can_vm_runs)
+  foreach(part closed_loop fault missing)
+    add_test(NAME firmware.linux_app.can_vcan_${part}_check
+      COMMAND ${CMAKE_COMMAND} -DOUT=${vm_out}/runs -DPART=${part} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_can_vm.cmake)
+    set_tests_properties(firmware.linux_app.can_vcan_${part}_check PROPERTIES TIMEOUT 30 FIXTURES_REQUIRED firmware_can_vm_runs)
+  endforeach()
+endif()

@@ -140,7 +140,8 @@ TEST(LinuxAppConfig, EveryErrorNamesTheField) {
 
 TEST(LinuxAppConfig, OtherBackendSectionsAreKeptForTheirOwnParser) {
   const std::string text =
-      valid_with("\"backend\": {\"sim\": {}}", "\"backend\": {\"can\": {\"interface\": \"can0\", \"drives\": [1, 2]}}");
+      valid_with("\"backend\": {\"sim\": {}}", "\"reference\": {\"kind\": \"hold\"}, "  // a can file needs one
+                                               "\"backend\": {\"can\": {\"interface\": \"can0\", \"drives\": [1, 2]}}");
   app::AppConfig c;
   const app::ConfigStatus s = app::parse_app_config(text, "can", c);
   ASSERT_TRUE(s.ok) << s.error;

@@ -20,8 +20,22 @@
 //     "loop": {"timeout_us": 2500, "max_stale_cycles": 3,        optional (these defaults)
 //              "enable_mask": 15, "require_homed": true},        optional (all joints, true)
 //     "telemetry": {"path": "telemetry.csv"},  CSV file written by the telemetry thread
+//     "reference": {...},                      optional for sim, REQUIRED for can and omni (below)
 //     "backend": {"sim": {...}}                exactly one key: the backend this binary is built
 //   }                                          for (a can/omni binary rejects a sim section)
+//
+// Reference of a real arm ("reference"). It always starts at the FIRST MEASURED position q0
+// (never at zero: a step to zero on a real arm is dangerous); time t counts from the cycle
+// that first sees a valid sample, in whole control periods:
+//   {"kind": "hold"}                                   q_ref = q0
+//   {"kind": "move", "target": [..N], "duration_s": T} quintic point-to-point q0 -> target over
+//                                                      T (rest to rest: zero velocity and
+//                                                      acceleration at both ends), then held
+//   {"kind": "sinusoid", "amplitude": [..N], "frequency_hz": [..N], "ramp_s": R}
+//                                                      q0 + e(t) a sin(2 pi f t), e a quintic
+//                                                      ramp 0 -> 1 over R s (optional, 0: none;
+//                                                      without it qd_ref jumps to a w at t = 0)
+// The sim binary without a "reference" section follows the section 5 pick-and-place (65).
 //
 // Backend sections. sim: {"substeps": 10, "payload_n": 2.0, "friction": true,
 // "trajectory_s": 10.0, "homed": true}, all optional: the SCARA of section 5 (Table 2 plant,
@@ -37,6 +51,8 @@
 #include <string>
 #include <vector>
 
+#include "nldo_fw/linux/cli_options.hpp"
+
 namespace nldo::fw::linux_app {
 
 struct SimSection {
@@ -45,6 +61,17 @@ struct SimSection {
   bool friction = true;       // Table 2 stick-slip friction
   double trajectory_s = 10.0; // T of the pick-and-place reference (65)
   bool homed = true;          // false: samples carry kJointNotHomed
+};
+
+enum class ReferenceKind : std::uint8_t { kNone, kHold, kMove, kSinusoid };
+
+struct ReferenceSection {
+  ReferenceKind kind = ReferenceKind::kNone;  // kNone: no "reference" section
+  std::vector<double> target;                 // move: rad or m per joint
+  double duration_s = 0.0;                    // move: T
+  std::vector<double> amplitude;              // sinusoid: rad or m per joint
+  std::vector<double> frequency_hz;           // sinusoid: per joint
+  double ramp_s = 0.0;                        // sinusoid: amplitude fade-in
 };
 
 struct AppConfig {
@@ -69,6 +96,7 @@ struct AppConfig {
   bool require_homed = true;
 
   std::string telemetry_path;
+  ReferenceSection reference;
   std::string backend;  // the key of the "backend" object
   SimSection sim;       // parsed here when backend == "sim"
   // The backend section as JSON text, for a backend with its own parser (can: the CAN
@@ -82,13 +110,22 @@ struct ConfigStatus {
 };
 
 // Parses and validates a configuration text. `expected_backend` is the backend the binary was
-// built for ("sim"); a file for another backend is an error.
+// built for ("sim", "can", "omni"); a file for another backend is an error, and so is a can or
+// omni file without a "reference" section.
 ConfigStatus parse_app_config(const std::string& json_text, const std::string& expected_backend, AppConfig& out);
 
 // Reads the file, then parse_app_config (errors are prefixed with the path).
 ConfigStatus load_app_config(const std::string& path, const std::string& expected_backend, AppConfig& out);
 
-// The per-joint arrays against the robot's joint count (known only to the templated part).
+// The per-joint arrays (controller and reference) against the robot's joint count (known only
+// to the templated part); a move target must lie inside controller.q_min/q_max when given.
 ConfigStatus check_joint_count(const AppConfig& config, int dof);
+
+// The start of every main: the command line (an error: the usage, exit 1; --help: the usage
+// and `backend_help`, exit 0), the configuration file for `backend`, and its per-joint arrays
+// against `dof` (exit 2). Messages go to stderr prefixed with `program`. Returns -1 to go on,
+// else the exit status for main.
+int load_cli_and_config(int argc, const char* const* argv, const char* program, const char* backend, int dof,
+                        const char* backend_help, CliOptions& cli, AppConfig& config);
 
 }  // namespace nldo::fw::linux_app

@@ -19,6 +19,8 @@ enum ExitCode : int {
   kExitRealtime = 3,    // the real-time setup failed and --allow-non-rt was not given
   kExitFault = 4,       // the loop faulted (details on stderr); zero torque, disabled
   kExitIo = 5,          // the telemetry file could not be written
+  kExitDevice = 6,      // the hardware could not be opened or does not answer (CAN interface
+                        // missing, drives silent at configure, no FireWire / no Omni)
 };
 
 struct CliOptions {

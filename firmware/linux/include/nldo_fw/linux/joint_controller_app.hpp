@@ -9,7 +9,15 @@
 //   3. mlockall + SCHED_FIFO (realtime.hpp): refused -> exit 3 unless --allow-non-rt;
 //   4. run_cycles (cycle_runner.hpp) on CLOCK_MONOTONIC: it ends with zero torque + disable;
 //   5. the telemetry drained and closed; the summary on stdout, faults on stderr.
-// A can or omni main is the same call with its backend and model: see firmware/linux/main_sim.cpp.
+// A can or omni main is the same call with its backend and model (main_can.cpp, main_omni.cpp).
+//
+// reference: either a callable reference(k) -> control::Reference (the simulation's
+// pick-and-place, which starts at the plant's known zero), or an ArmReference<N>
+// (arm_reference.hpp) for a real arm: the runner then starts it at the first measured position.
+// report: the backend's own words (BackendReport below): why configure() failed, which fault
+// ended the run, extra summary lines. A backend configure() failure is exit 2 when the backend
+// calls it kInvalidConfig (the file does not match the device) and exit 6 (kExitDevice) for
+// everything else: the hardware is missing or does not answer.
 #pragma once
 
 #include <cinttypes>
@@ -18,11 +26,13 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "nldo/nldo.hpp"
 #include "nldo_fw/control_loop.hpp"
 #include "nldo_fw/linux/app_config.hpp"
+#include "nldo_fw/linux/arm_reference.hpp"
 #include "nldo_fw/linux/cli_options.hpp"
 #include "nldo_fw/linux/cycle_runner.hpp"
 #include "nldo_fw/linux/monotonic_clock.hpp"
@@ -118,10 +128,29 @@ inline void print_summary(std::FILE* out, const char* backend_name, const Realti
                hal::to_string(s.shutdown_disable));
 }
 
-// reference(k) -> control::Reference<Scalar, N> of cycle k. Returns the process exit status.
-template <class Model, class Backend, class ReferenceFn>
+// The backend-specific text of a run (all default to nothing). Each prints whole lines.
+struct NoBackendReport {
+  void config_failure(std::FILE*) const {}  // after configure() failed
+  void fault(std::FILE*) const {}           // after a fault ended the run
+  void summary(std::FILE*) const {}         // extra summary lines (counters)
+};
+
+template <class T, int N>
+struct is_arm_reference : std::false_type {};
+template <int N>
+struct is_arm_reference<ArmReference<N>, N> : std::true_type {};
+
+inline void print_vector_line(std::FILE* out, const char* key, const double* v, int n) {
+  std::fprintf(out, "%s", key);
+  for (int i = 0; i < n; ++i) std::fprintf(out, " %.6f", v[i]);
+  std::fputc('\n', out);
+}
+
+// reference(k) -> control::Reference<Scalar, N> of cycle k, or an ArmReference<N>. Returns the
+// process exit status.
+template <class Model, class Backend, class ReferenceFn, class Report = NoBackendReport>
 int run_joint_controller(const AppConfig& config, const CliOptions& cli, Backend& backend, const Model& model,
-                         ReferenceFn&& reference, const char* backend_name) {
+                         ReferenceFn&& reference, const char* backend_name, const Report& report = Report{}) {
   using Controller = control::JointController<Model>;
   using Loop = ControlLoop<Backend, Controller, kTelemetryCapacity>;
   constexpr int N = Controller::kDof;
@@ -144,7 +173,9 @@ int run_joint_controller(const AppConfig& config, const CliOptions& cli, Backend
     if (e == LoopError::kBackendConfigFailed)
       std::fprintf(stderr, " (backend.%s: %s)", backend_name, hal::to_string(loop->backend_config_status()));
     std::fputc('\n', stderr);
-    return kExitConfig;
+    if (e != LoopError::kBackendConfigFailed) return kExitConfig;
+    report.config_failure(stderr);
+    return loop->backend_config_status() == hal::HalStatus::kInvalidConfig ? kExitConfig : kExitDevice;
   }
 
   TelemetryWriter<typename Loop::Ring, typename Loop::Record, N> writer(loop->telemetry());
@@ -180,16 +211,35 @@ int run_joint_controller(const AppConfig& config, const CliOptions& cli, Backend
   ro.exit_on_fault = config.exit_on_fault;
   RunStats stats;
   MonotonicClock clock;
-  run_cycles(*loop, backend, reference, clock, ro, stop_flag(), stats);
+  if constexpr (is_arm_reference<std::decay_t<ReferenceFn>, N>::value) {
+    static_assert(std::is_same_v<typename Controller::Scalar, double>, "ArmReference is in double");
+    FirstSampleReference<Loop, N> from_first(*loop, reference, static_cast<double>(config.period_us) * 1e-6);
+    run_cycles(*loop, backend, from_first, clock, ro, stop_flag(), stats);
+    if (from_first.started()) {
+      double q0[N];
+      for (int i = 0; i < N; ++i) q0[i] = from_first.q0()(i);
+      std::fprintf(stdout, "reference_start_cycle %" PRIu64 "\n", from_first.start_cycle());
+      print_vector_line(stdout, "reference_q0", q0, N);
+    }
+  } else {
+    run_cycles(*loop, backend, reference, clock, ro, stop_flag(), stats);
+  }
 
   writer.stop();
   print_summary(stdout, backend_name, rq, rt, stats, loop->counters(), writer.rows(), loop->telemetry().dropped(),
                 writer.write_errors());
+  {
+    double q[N];
+    for (int i = 0; i < N; ++i) q[i] = to_double(loop->last_sample().q(i));
+    print_vector_line(stdout, "last_q", q, N);  // the last sample read (the arm's final position)
+  }
+  report.summary(stdout);
   std::fflush(stdout);
   if (stats.faulted) {
     std::fprintf(stderr, "fault at cycle %" PRIu64 ": %s", stats.fault_cycle, to_string(stats.fault));
     if (stats.fault_step_error != StepError::kNone) std::fprintf(stderr, " (step: %s)", nldo::to_string(stats.fault_step_error));
     std::fprintf(stderr, "; torque zeroed and backend disabled\n");
+    report.fault(stderr);
     return kExitFault;
   }
   if (writer.write_errors() != 0) return kExitIo;
