@@ -8,8 +8,8 @@ if(TARGET nldo_can AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_can_closed_loop.c
 endif()
 
 # The closed loop over a real vcan0 inside the test VM (tests/vcan, toolchain/vcan-vm/run.sh):
-# controller and emulator in two threads at 1 kHz for the whole manoeuvre, the bus logged by
-# candump in the VM; then on the host the log is decoded and the RMS compared with the
+# controller and emulator in two threads for the whole manoeuvre (a 2 ms real period, see
+# below), the bus logged by candump in the VM; then on the host the log is decoded and the RMS compared with the
 # in-process run. This one binary is built WITHOUT the sanitizers (but with the project's
 # warnings as errors) and at -O2: under TCG emulation an ASan build of the plant costs ~30 ms
 # per 1 ms cycle (measured). The SocketCAN transport's source is compiled in for the same
@@ -23,15 +23,28 @@ if(TARGET nldo_can AND COMMAND nldo_add_vcan_test)
                          -Wnull-dereference -Wdouble-promotion -Wformat=2 -Werror)
   target_compile_definitions(nldo_vcan_closed_loop PRIVATE EIGEN_NO_MALLOC)
   set(vcan_out ${CMAKE_CURRENT_BINARY_DIR}/vcan-out/can_emulator.vcan_closed_loop)
-  # Under TCG one cycle (plant + emulator + controller) costs ~9.5 ms of CPU (measured), so the
-  # VM run is paced at 20 ms per cycle (the plant still advances 1 ms per SYNC) over the first
-  # 2 s of the manoeuvre; on a machine with KVM or real CAN use 1000 and 10.
-  set(NLDO_CAN_EMULATOR_VCAN_PERIOD_US 20000 CACHE STRING "vcan closed loop: real period per cycle, us")
-  set(NLDO_CAN_EMULATOR_VCAN_UNTIL_S 2 CACHE STRING "vcan closed loop: simulated seconds of the manoeuvre")
+  # The full manoeuvre (10001 cycles) at a 2 ms real period; the plant advances 1 ms per SYNC,
+  # so the run is the in-process one whatever the real period. Under TCG (no KVM) a cycle costs
+  # 0.7-0.9 ms of the VM's one CPU on an idle host (plant ~210-250 us, the threads' kernel work
+  # for the vcan frames, candump ~20 us per frame) and ~1.0-1.3 ms when the host's other core
+  # is busy (it slows qemu even at nice -10). So 1 ms is at the VM's limit: 1000.0 us average
+  # in 3 runs and 1011.7 us with a CPU hog beside it, but 1324 and 1493 us (behind all run
+  # long) in the next two with the host at load 2.7. 2 ms: 2000.0-2015 us in all 7 runs of the
+  # final code (host load 2-2.7, stalls up to 687 ms caught up), 2000.0-2003 us in 3 runs at
+  # load 4-5 (before the last two fixes: ksoftirqd and candump priorities). On an idle
+  # host, with KVM or real CAN: -DNLDO_VCAN_CLOSED_LOOP_PERIOD_US=1000. qemu runs at nice -10
+  # (as root; else at 0) so that a test ctest runs beside it takes less of its CPU.
+  # See toolchain/vcan-vm/README.md for the measurements and the levers.
+  # (New cache names, so that old build trees, cached at 20000 us / 2 s, take the new ones.)
+  set(NLDO_VCAN_CLOSED_LOOP_PERIOD_US 2000 CACHE STRING "vcan closed loop: real period per cycle, us")
+  set(NLDO_VCAN_CLOSED_LOOP_UNTIL_S 10 CACHE STRING "vcan closed loop: simulated seconds of the manoeuvre")
   nldo_add_vcan_test(can_emulator.vcan_closed_loop
-    COMMAND $<TARGET_FILE:nldo_vcan_closed_loop> vm vcan0 ${vcan_out} ${NLDO_CAN_EMULATOR_VCAN_PERIOD_US} ${NLDO_CAN_EMULATOR_VCAN_UNTIL_S}
-    INTERFACES 1 CANDUMP candump.log TIMEOUT 300 OUTDIR ${vcan_out} FIXTURES_SETUP can_emulator_vcan_log)
+    COMMAND $<TARGET_FILE:nldo_vcan_closed_loop> vm vcan0 ${vcan_out} ${NLDO_VCAN_CLOSED_LOOP_PERIOD_US} ${NLDO_VCAN_CLOSED_LOOP_UNTIL_S}
+    INTERFACES 1 CANDUMP candump.log TIMEOUT 150 NICE -10 OUTDIR ${vcan_out} FIXTURES_SETUP can_emulator_vcan_log)
   if(NLDO_VCAN_TESTS)
+    # Alone: a real-time period in an emulated VM must not share the 2 host cores with another
+    # test (ctest -j2 in CI); the other slot waits the ~25 s.
+    set_tests_properties(can_emulator.vcan_closed_loop PROPERTIES RUN_SERIAL TRUE)
     add_test(NAME can_emulator.vcan_check COMMAND nldo_vcan_closed_loop check ${vcan_out})
     set_tests_properties(can_emulator.vcan_check PROPERTIES TIMEOUT 120 FIXTURES_REQUIRED can_emulator_vcan_log)
   endif()

@@ -1,24 +1,36 @@
 // The SCARA closed loop over a real SocketCAN interface (vcan0 inside the test VM,
 // toolchain/vcan-vm/run.sh): the controller (ControlLoop + CanBackend over SocketCanTransport,
-// host clock, 1 kHz on an absolute clock_nanosleep schedule) in the main thread and the drive
-// emulator (DriveEmulator over its own SocketCanTransport on the same vcan0, SCARA plant
-// stepped per SYNC) in a second thread, for the full pick-and-place (T = 10 s).
+// host clock, an absolute clock_nanosleep schedule of period_us) in the main thread and the
+// drive emulator (DriveEmulator over its own SocketCanTransport on the same vcan0, SCARA plant
+// stepped per SYNC) in a second thread, for the full pick-and-place (T = 10 s). Under TCG a
+// cycle costs 0.7-1.3 ms of the VM's one CPU, so the ctest runs at a 2 ms real period
+// (CMakeLists.txt and toolchain/vcan-vm/README.md have the figures; `profile` measures the
+// ingredients).
 //
 //   vcan_closed_loop vm <iface> <outdir> [period_us [until_s]]
 //                                          in the VM: runs it, writes <outdir>/result.txt
+//                                          (with the CPU cost per cycle of each thread)
 //   vcan_closed_loop check <outdir>        on the host: decodes <outdir>/candump.log with its
 //                                          own parser, checks it against result.txt, runs the
 //                                          in-process reference and compares the RMS
+//   vcan_closed_loop profile <iface>       in the VM: the cost of a clock read, a system call,
+//                                          a plant period, an in-process cycle, a vcan send +
+//                                          receive, and candump's receive-buffer capacity
 //
 // The plant is stepped by the SYNC (PlantClock::kSync), so a run in which every TPDO set
 // arrives before the next read() is, up to the CAN quantisation, the in-process run with the
 // CST delay (see test_can_closed_loop.cpp); emulation jitter then shows only as late cycles,
 // which the controller holds (counted) instead of stepping on an old sample.
+#include <linux/can.h>
+#include <linux/can/raw.h>
+#include <net/if.h>
 #include <pthread.h>
+#include <sched.h>
 #include <sys/resource.h>
+#include <sys/socket.h>
 #include <sys/syscall.h>
-#include <unistd.h>
 #include <time.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -53,6 +65,17 @@ using Loop = fw::ControlLoop<Backend, Ctl, 16>;
 
 constexpr double kY = 40.0;  // stable with the CST delay (test_can_closed_loop.cpp)
 
+// After a late wake-up the loop keeps its absolute schedule and catches up (the next
+// clock_nanosleep returns at once) instead of restarting it, so the average period measures
+// whether the VM sustains the period, not how long the host stalled it: under TCG on a shared
+// 2-core host qemu is descheduled for up to a few hundred ms (measured max lateness 18-252
+// ms, once 1002 ms), and with a restart after every stall over two periods the average grew
+// by 9-24 % at 2 ms although the VM was ~60 % busy. Catching up is safe here: the plant steps
+// one period per SYNC, whatever the real time, and the controller yields to the drives after
+// each cycle, so each burst cycle still reads a complete answer. Only a lag over 1 s (the
+// heartbeat timeout) restarts the schedule (counted: rebased).
+constexpr double kMaxLagUs = 1000000.0;
+
 int fail(const char* what) {
   std::printf("FAIL: %s\n", what);
   return 1;
@@ -67,6 +90,47 @@ hal::can::CanMasterConfig vm_machine(const char* iface) {
   m.timing.heartbeat_timeout_us = 1000000;
   m.timing.enable_timeout_us = 2000000;
   return m;
+}
+
+// Both threads SCHED_FIFO at the same priority (best effort: without the privilege the run is
+// merely more jittery). Measured in the VM at 1 ms, full manoeuvre: with the drives above the
+// controller, each of the 5 frames of the controller's one sendmmsg woke and preempted the
+// drive thread (5.04 polls per cycle, 886 us of drive-thread CPU per cycle); at equal priority
+// nobody preempts, the drive thread runs once the controller sleeps and handles the SYNC
+// period in one poll (1.00 per cycle, 540 us).
+void set_realtime(const char* who) {
+  sched_param sp{};
+  sp.sched_priority = 50;
+  if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0)
+    std::printf("%s: SCHED_FIFO refused, running SCHED_OTHER\n", who);
+}
+
+// The kernel's softirq thread of each CPU at the loop's FIFO priority (best effort). Once
+// ksoftirqd is woken, the kernel leaves network receive processing to it, so frames sent by one
+// thread wait in the backlog until ksoftirqd runs; as SCHED_OTHER it runs only when both FIFO
+// threads sleep, which a loop catching up after a stall does not: its reads then find no
+// answer (held cycles: 15 and 69 of 10001 in two runs at 2 ms on a busy host). At the same
+// FIFO priority the controller's yield after each cycle lets it run before the next read.
+void softirq_threads_realtime() {
+  for (int cpu = 0; cpu < 64; ++cpu) {
+    char want[32];
+    std::snprintf(want, sizeof want, "ksoftirqd/%d", cpu);
+    bool found = false;
+    for (int pid = 2; pid < 4096 && !found; ++pid) {  // kernel threads start early: small pids
+      char path[64], comm[64] = {};
+      std::snprintf(path, sizeof path, "/proc/%d/comm", pid);
+      std::FILE* f = std::fopen(path, "r");
+      if (!f) continue;
+      found = std::fscanf(f, "%63s", comm) == 1 && std::strcmp(comm, want) == 0;
+      std::fclose(f);
+      if (found) {
+        sched_param sp{};
+        sp.sched_priority = 50;
+        if (sched_setscheduler(pid, SCHED_FIFO, &sp) != 0) std::printf("%s: SCHED_FIFO refused\n", want);
+      }
+    }
+    if (!found) break;
+  }
 }
 
 int run_vm(const char* iface, const std::string& outdir, long period_us, double until_s) {
@@ -103,12 +167,7 @@ int run_vm(const char* iface, const std::string& outdir, long period_us, double 
     plant_us += clock.now_us() - t0;
   };
   std::thread drives([&] {
-    // The drives answer at once, like drive firmware: a real-time priority above the
-    // controller's, so on the VM's single CPU a SYNC wakes this thread before the controller
-    // runs on (best effort: without the privilege the run is merely more jittery).
-    sched_param sp{};
-    sp.sched_priority = 50;
-    pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+    set_realtime("drive");
     while (!stop.load(std::memory_order_relaxed)) {
       const std::uint64_t t0 = clock.now_us();
       emu->poll(t0, timed_coupling);
@@ -126,7 +185,10 @@ int run_vm(const char* iface, const std::string& outdir, long period_us, double 
   Ctl ctl(ctl_model);
   auto loop = std::make_unique<Loop>(*backend, ctl);
   Loop::Config lc;
-  lc.timeout_us = 100000;
+  // Sample age: the host stalls the whole VM for up to 1.0 s on this shared machine (measured
+  // max lateness 18-1002 ms); at 100 ms a 276 ms stall between a SYNC and its answer faulted
+  // the loop. 1 s = the heartbeat timeout. Lost frames are counted exactly by the check.
+  lc.timeout_us = 1000000;
   lc.max_stale_cycles = 100;
   const std::uint64_t t_configure = clock.now_us();
   const fw::LoopError ce = loop->configure(lc, nldo_config(kY));
@@ -137,6 +199,8 @@ int run_vm(const char* iface, const std::string& outdir, long period_us, double 
     std::printf("configure: %s\n", backend->error_text());
     return fail("loop configure");
   }
+  set_realtime("controller");
+  softirq_threads_realtime();
   loop->request_enable();
 
   const long n = std::lround(until_s / kPeriodS);
@@ -162,6 +226,11 @@ int run_vm(const char* iface, const std::string& outdir, long period_us, double 
     if (late > max_late_us) max_late_us = late;
     const double t = static_cast<double>(k) * kPeriodS;
     const auto c = loop->cycle(reference_at(t));
+    // The drives answer before the next read, as drives with their own CPUs would: when this
+    // cycle ran late, clock_nanosleep returns at once without yielding, and at equal FIFO
+    // priority the drive thread would not run before the next read (a held cycle). Measured
+    // without this at a 2 ms period: 79 held cycles of 10001.
+    sched_yield();
     Loop::Record rec;
     while (loop->telemetry().pop(rec)) {
     }
@@ -183,8 +252,8 @@ int run_vm(const char* iface, const std::string& outdir, long period_us, double 
       first_us = clock.now_us();
       late_wakeups = 0;
       max_late_us = 0.0;
-    } else if (late > 2.0 * static_cast<double>(period_us)) {
-      clock_gettime(CLOCK_MONOTONIC, &next);  // a stall: no burst of catch-up cycles
+    } else if (late > kMaxLagUs) {
+      clock_gettime(CLOCK_MONOTONIC, &next);  // a pathological stall: restart the schedule
       ++rebased;
     }
     last_us = now;
@@ -329,6 +398,30 @@ int run_profile(const char* iface) {
     }
     std::printf("profile: sendmmsg of 5 frames + recvmmsg on another socket %.1f us per pair (%ld of %d frames)\n", (wall_us() - t0) / n,
                 got, 5 * n);
+    // How many 12-byte CAN FD frames (the TPDOs) a socket with candump's receive buffer
+    // (-r 4194304: SO_RCVBUFFORCE) holds before the kernel drops: send more, read them all.
+    const int s = ::socket(PF_CAN, SOCK_RAW, CAN_RAW);
+    const int on = 1, bytes = 4194304;
+    sockaddr_can addr{};
+    addr.can_family = AF_CAN;
+    addr.can_ifindex = static_cast<int>(if_nametoindex(iface));
+    if (s < 0 || ::setsockopt(s, SOL_CAN_RAW, CAN_RAW_FD_FRAMES, &on, sizeof on) != 0 ||
+        ::setsockopt(s, SOL_SOCKET, SO_RCVBUFFORCE, &bytes, sizeof bytes) != 0 ||
+        ::bind(s, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0)
+      return fail("candump-like socket");
+    hal::can::CanFrame t[64] = {};
+    for (auto& fr : t) {
+      fr.id = 0x181;
+      fr.len = 12;
+      fr.flags = hal::can::kFrameFd;
+    }
+    constexpr int sent = 64 * 400;
+    for (int i = 0; i < sent / 64; ++i) a.send(t, 64);
+    long held = 0;
+    canfd_frame one{};
+    while (::recv(s, &one, sizeof one, MSG_DONTWAIT) > 0) ++held;
+    ::close(s);
+    std::printf("profile: a socket with SO_RCVBUFFORCE %d holds %ld of %d queued 12-byte FD frames\n", bytes, held, sent);
   }
   return 0;
 }
@@ -444,42 +537,43 @@ int check(const std::string& outdir) {
   expect(num("emu_tpdos") == 4.0 * periods, "lost frames = 0: the drives answered every SYNC (" + r["emu_tpdos"] + " TPDOs, " +
                                                 r["emu_periods"] + " SYNCs)");
   expect(num("master_tpdos") == num("emu_tpdos") - 4.0, "lost frames = 0: the master decoded every TPDO but the last SYNC's");
-  // The candump log, decoded independently: the same frame kinds in the same proportions.
-  // candump is an ordinary process on the VM's single emulated CPU; during an emulation stall
-  // its socket queue overflows and it drops frames the bus did carry (the endpoints' counters
-  // above prove they arrived). Those drops are counted here, not hidden; measured 0.3 % and
-  // 7.3 % in two runs on this loaded 2-core host, so the bound is 25 % (a log that lost more is
-  // no record of the run). The remedy is a larger candump receive buffer in run.sh.
+  // The candump log, decoded independently, must hold every cyclic frame the endpoints'
+  // counters prove the bus carried. candump drops only when its socket queue overflows: the
+  // 4 MiB receive buffer (run.sh: -r 4194304) holds 10923 of these FD frames (measured by
+  // `profile` in the VM), 2.4 s of this bus at 2 ms, and candump needs ~20-30 us of CPU per
+  // frame. Measured: 78 % dropped when it logged over 9p, 17 % at 1 ms on a busy host before
+  // nice -10, 3.9 % once (average period kept, after a 647 ms stall) while it ran SCHED_OTHER
+  // below the catching-up real-time threads. With the log on tmpfs and candump at SCHED_FIFO 50
+  // (run.sh), 0 in every run. So the bound is 0 (it was 25 %).
   const long logged_pdo = tpdos + rpdos + syncs;
   const double sent_pdo = 4.0 * periods + 4.0 * periods + periods;
   const double candump_drops = sent_pdo - static_cast<double>(logged_pdo);
   std::printf("candump dropped %.0f of %.0f cyclic frames (%.3f %%)\n", candump_drops, sent_pdo, 100.0 * candump_drops / sent_pdo);
-  const double drop_fraction = candump_drops / sent_pdo;
-  expect(candump_drops >= 0.0 && drop_fraction <= 0.25, "the log holds >= 75 % of the cyclic frames, never more than sent");
+  expect(candump_drops == 0.0, "the log holds every cyclic frame (SYNC, RPDO, TPDO) that the endpoints counted");
   bool balanced = true;
-  for (std::uint32_t node = 1; node <= 4; ++node)
-    balanced = balanced && per_node_tpdo[node] <= static_cast<long>(periods) &&
-               static_cast<double>(per_node_tpdo[node]) >= (1.0 - 2.0 * drop_fraction) * periods - 1.0;
-  expect(balanced, "each node's TPDOs in the log: at most one per SYNC sent, short only by the candump drops");
+  for (std::uint32_t node = 1; node <= 4; ++node) balanced = balanced && per_node_tpdo[node] == static_cast<long>(periods);
+  expect(balanced, "each node's TPDOs in the log: exactly one per SYNC");
   expect(num("master_wrong_length") == 0 && num("master_unknown") == 0 && num("master_tx_failures") == 0,
          "the master saw no malformed or unknown frame and no send failure");
   expect(num("master_kernel_drops") == 0 && num("drive_kernel_drops") == 0, "no kernel receive drops");
   const double until_s = num("until_s"), period_us = num("period_us");
   expect(num("cycles") == std::round(until_s / kPeriodS) + 1, "one cycle per simulated ms over 0 <= t <= " + r["until_s"] + " s");
-  // Average period, not deadlines (emulation jitter). A stall longer than two periods restarts
-  // the schedule (no burst of catch-up cycles), so stalls lengthen the average: measured
-  // +1.8 % and +2.3 % (stalls up to 179 ms); bound 5 %.
+  // Average period, not deadlines (emulation jitter). The loop catches up after a stall (see
+  // kMaxLagUs), so the average measures whether the VM sustains the period: at 2 ms measured
+  // 2000.0-2015 us in all 7 runs with this code (host load 2-2.7, stalls up to 687 ms); at 1 ms
+  // 1000.0 us in 3 runs on a quieter host, 1324 and 1493 us in two with the host busier (the VM
+  // behind the whole run). Bound 5 %: a cycle costs the VM 0.7-1.3 ms, so a run that fails it
+  // is short of CPU (the period too short for the host), not jittery.
   expect(std::fabs(num("avg_period_us") - period_us) < 0.05 * period_us, "average period within 5 % of " + r["period_us"] + " us");
-  // Heartbeats: the log holds what the drives sent, less the candump drops; and the producer
-  // keeps its 100 ms schedule. The median interval per node is robust to the few intervals a
-  // stall or a candump drop stretches; the rest are 100 ms plus the difference of two poll
+  // Heartbeats: the log holds exactly what the drives sent (no candump drops, above); and the
+  // producer keeps its 100 ms schedule. The median interval per node is robust to the few
+  // intervals a stall stretches; the rest are 100 ms plus the difference of two poll
   // delays, each under the drive thread's 2 ms wait, so the bound is 100 +- 2 ms.
   const double beats_sent = num("emu_heartbeats");
   std::printf("heartbeats: %ld logged, %.0f sent, %.0f missed by the producer (gaps in its thread)\n", beats, beats_sent,
               num("emu_heartbeats_missed"));
-  expect(static_cast<double>(beats) <= beats_sent && static_cast<double>(beats) >= (1.0 - 2.0 * drop_fraction) * beats_sent,
-         "the log holds the heartbeats the drives sent, short only by the candump drops (" + std::to_string(beats) + " of " +
-             r["emu_heartbeats"] + ")");
+  expect(static_cast<double>(beats) == beats_sent,
+         "the log holds every heartbeat the drives sent (" + std::to_string(beats) + " of " + r["emu_heartbeats"] + ")");
   // Boot-ups (0x700 + id, state 0) are not heartbeats: each drive sends one at power-on and
   // one after the master's NMT reset communication, both after candump is bound (run.sh).
   expect(bootups == 8, "two boot-up messages per drive, power-on and reset communication (" + std::to_string(bootups) + ")");

@@ -12,16 +12,18 @@ set(NLDO_VCAN_VM_SCRIPTS "${_nldo_vcan_scripts}" CACHE INTERNAL "toolchain/vcan-
 # nldo_add_vcan_test(<name> COMMAND <cmd> [args...]
 #                    [INTERFACES n] [TXQUEUELEN n] [BITRATE b0[,b1...]] [MTU 16|72]
 #                    [CANDUMP file] [TIMEOUT s] [OUTDIR dir] [ENV NAME=VALUE...]
-#                    [FIXTURES_SETUP f...] [FIXTURES_REQUIRED f...])
+#                    [SMP n] [NICE n] [FIXTURES_SETUP f...] [FIXTURES_REQUIRED f...])
 # Adds ctest <name> running <cmd> inside the VM; passes iff <cmd> exits 0. OUTDIR (default
 # <current binary dir>/vcan-out/<name>) is writable from inside at the same path; CANDUMP is a
 # file name in it. TIMEOUT (default 120 s) bounds the whole VM run; ctest's is 30 s more so
 # run.sh reports the timeout itself. Generator expressions ($<TARGET_FILE:...>) work in COMMAND.
+# SMP and NICE are run.sh's --smp (guest CPUs) and --nice (qemu's host niceness, for tests that
+# must keep a real-time period while ctest runs other tests beside them).
 function(nldo_add_vcan_test name)
   if(NOT NLDO_VCAN_TESTS)
     return()
   endif()
-  cmake_parse_arguments(ARG "" "INTERFACES;TXQUEUELEN;BITRATE;MTU;CANDUMP;TIMEOUT;OUTDIR"
+  cmake_parse_arguments(ARG "" "INTERFACES;TXQUEUELEN;BITRATE;MTU;CANDUMP;TIMEOUT;OUTDIR;SMP;NICE"
                         "COMMAND;ENV;FIXTURES_SETUP;FIXTURES_REQUIRED" ${ARGN})
   if(NOT ARG_COMMAND)
     message(FATAL_ERROR "nldo_add_vcan_test(${name}): COMMAND is required")
@@ -36,7 +38,7 @@ function(nldo_add_vcan_test name)
     set(ARG_OUTDIR ${CMAKE_CURRENT_BINARY_DIR}/vcan-out/${name})
   endif()
   set(opts --cache ${NLDO_VCAN_VM_CACHE} --outdir ${ARG_OUTDIR} --timeout ${ARG_TIMEOUT})
-  foreach(opt INTERFACES TXQUEUELEN BITRATE MTU CANDUMP)
+  foreach(opt INTERFACES TXQUEUELEN BITRATE MTU CANDUMP SMP NICE)
     if(DEFINED ARG_${opt})
       string(TOLOWER ${opt} flag)
       list(APPEND opts --${flag} ${ARG_${opt}})

@@ -14,11 +14,17 @@
 #   --mtu 16|72        72 (default) = CAN FD capable, 16 = classic CAN only
 #   --outdir DIR       writable folder shared with the VM at the same path (created; default:
 #                      a temporary folder, removed afterwards)
-#   --candump FILE     log all vcan traffic with `candump -L` during the command into
+#   --candump FILE     log all vcan traffic with candump (`-L` format, written with -l to the
+#                      VM's tmpfs, candump at SCHED_FIFO 50) during the command into
 #                      FILE (relative to --outdir unless absolute inside it)
 #   --timeout S        wall-clock limit for the whole VM run (default 120)
 #   --memory MB        guest RAM (default 512; ASan binaries need more than 256)
-#   --smp N            guest CPUs (default 1)
+#   --smp N            guest CPUs (default 1); N > 1 runs them as parallel host threads
+#                      (multi-threaded TCG)
+#   --cpu MODEL        qemu -cpu model (default: qemu's qemu64)
+#   --nice N           run qemu at niceness N (-20..19, default 0; below 0 needs root, else
+#                      nice warns and qemu runs at 0): a real-time VM test gets its CPU share
+#                      when other work shares the host
 #   --env NAME=VALUE   set in the command's environment (repeatable)
 # The command runs as root in the VM with cwd = the caller's cwd, PATH = Debian's default,
 # TMPDIR=/tmp (a tmpfs), NLDO_VCAN_OUTDIR, NLDO_VCAN_INTERFACES ("vcan0 vcan1 ..."), and the
@@ -33,7 +39,7 @@ export LC_ALL=C
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 repo="$(cd "$here/../.." && pwd)"
 cache="${NLDO_VCAN_VM_CACHE:-$repo/build/vcan-vm}"
-ifaces=1 txqlen=1000 mtu=72 bitrate=0 outdir="" candump="" timeout_s=120 memory_mb=512 smp=1
+ifaces=1 txqlen=1000 mtu=72 bitrate=0 outdir="" candump="" timeout_s=120 memory_mb=512 smp=1 cpu_model="" niceness=0
 extra_env=()
 
 die() { echo "vcan-vm/run: ERROR: $*" >&2; exit 125; }
@@ -52,6 +58,8 @@ while [ $# -gt 0 ]; do
     --timeout) timeout_s="$2"; shift 2 ;;
     --memory) memory_mb="$2"; shift 2 ;;
     --smp) smp="$2"; shift 2 ;;
+    --cpu) cpu_model="$2"; shift 2 ;;
+    --nice) niceness="$2"; shift 2 ;;
     --env) extra_env+=("$2"); shift 2 ;;
     --) shift; break ;;
     -h|--help) usage ;;
@@ -67,6 +75,8 @@ is_uint "$txqlen" && [ "$txqlen" -ge 1 ] || die "--txqueuelen must be a positive
 is_uint "$timeout_s" && [ "$timeout_s" -ge 1 ] || die "--timeout must be a positive integer (s)"
 is_uint "$memory_mb" && [ "$memory_mb" -ge 128 ] || die "--memory must be >= 128 (MB)"
 is_uint "$smp" && [ "$smp" -ge 1 ] || die "--smp must be >= 1"
+[[ "$cpu_model" =~ ^[A-Za-z0-9_.,=+-]*$ ]] || die "--cpu '$cpu_model' is not a qemu CPU model"
+[[ "$niceness" =~ ^-?[0-9]+$ ]] && [ "$niceness" -ge -20 ] && [ "$niceness" -le 19 ] || die "--nice must be -20..19"
 for e in "${extra_env[@]}"; do [[ "$e" =~ ^[A-Za-z_][A-Za-z0-9_]*= ]] || die "--env wants NAME=VALUE, got '$e'"; done
 
 command -v qemu-system-x86_64 >/dev/null || die "qemu-system-x86_64 not found: apt-get install qemu-system-x86 (or toolchain/install-deps.sh)"
@@ -139,13 +149,26 @@ for ((i = 0; i < ifaces; i++)); do iface_list="${iface_list:+$iface_list }vcan$i
     # /proc/net/can/rcvlist_all), run the command, wait until candump is idle (sleeping, and its
     # read count in /proc/PID/io unchanged over 0.1 s), stop it with SIGINT (it exits cleanly,
     # flushing the log). A 4 MiB socket receive buffer (-r, root in the VM: SO_RCVBUFFORCE)
-    # holds several seconds of traffic, so an emulation stall of candump does not drop frames.
+    # holds 10923 CAN FD frames (measured), 1.2 s of a 9000 frames/s bus, so a stall of candump
+    # does not drop frames.
     # Shell builtins only where possible: every exec costs 0.1-0.7 s under
     # emulation on a loaded host.
+    # The log is written to the VM's tmpfs with -l (stdio-buffered, the same line format as -L)
+    # and copied to the result folder afterwards. `-L > FILE` flushes stdout after every frame,
+    # and a write() to the 9p share is a synchronous round trip to qemu: measured, candump then
+    # used 9.2 s of CPU (89 % in the kernel) over a 26 s run at 3500 frames/s and dropped 78 %
+    # of the frames for want of CPU; -L into tmpfs 31 us per frame; -l into tmpfs see README.
+    # candump runs SCHED_FIFO 50 (chrt, util-linux), the priority of the closed-loop test's
+    # threads (tests/can_emulator/vcan_closed_loop.cpp): as SCHED_OTHER, real-time threads
+    # catching up after a host stall starved it for over a second and it dropped 3.9 %.
     cat <<EOF
+cddir=/tmp/nldo-candump.\$\$
+mkdir "\$cddir" || exit 125
 raw_receivers() { n=0; while read -r l; do case "\$l" in *" raw") n=\$((n + 1)) ;; esac; done < /proc/net/can/rcvlist_all; echo \$n; }
 before=\$(raw_receivers)
-candump -L -r 4194304 $iface_list > $(q "$candump_log") 2> $(q "$candump_log.stderr") &
+rt=""
+command -v chrt > /dev/null && rt="chrt -f 50"
+(cd "\$cddir" && exec \$rt candump -l -s 2 -r 4194304 $iface_list) > /dev/null 2> $(q "$candump_log.stderr") &
 cpid=\$!
 n=0
 while [ \$(raw_receivers) -lt \$((before + $ifaces)) ]; do
@@ -167,26 +190,39 @@ while [ \$stable -lt 2 ] && [ \$n -lt 100 ]; do
   if [ "\$rchar" = "\$last" ] && [ "\$st" = S ]; then stable=\$((stable + 1)); else stable=0; fi
   last=\$rchar; n=\$((n + 1))
 done
+read -r _ _ _ _ _ _ _ _ _ _ _ _ _ cut cst _ < /proc/\$cpid/stat
+echo "vcan-vm: candump CPU time user \$cut sys \$cst (1/100 s)"
 kill -INT \$cpid
 wait \$cpid
 crc=\$?
 if [ \$crc -ne 0 ] && [ \$crc -ne 130 ]; then echo "vcan-vm: candump exited with \$crc" >&2; cat $(q "$candump_log.stderr") >&2; [ \$cmd_rc -eq 0 ] && cmd_rc=125; fi
+set -- "\$cddir"/candump-*.log
+if [ \$# -ne 1 ] || ! cp "\$1" $(q "$candump_log"); then echo "vcan-vm: no candump log to copy to the result folder (\$*)" >&2; [ \$cmd_rc -eq 0 ] && cmd_rc=125; fi
+rm -rf "\$cddir"
 EOF
   fi
   echo 'exit $cmd_rc'
 } > "$vmdir/job.sh" || die "cannot write $vmdir/job.sh"
 
 # no_timer_check: under TCG on a busy host the IO-APIC timer check can fail and panic (seen here).
-append="console=ttyS0 quiet panic=-1 cryptomgr.notests no_timer_check ${NLDO_VCAN_VM_APPEND:-} nldo.ifaces=$ifaces nldo.txqlen=$txqlen nldo.mtu=$mtu nldo.bitrate=$bitrate nldo.out=$outdir"
+# mitigations=off: a throw-away test VM needs no Spectre/Meltdown defences, and under TCG they
+# cost kernel time (measured: getppid 0.57 -> 0.50 us, the vcan drive thread's kernel time
+# 104 -> 53 us per cycle).
+append="console=ttyS0 quiet panic=-1 cryptomgr.notests no_timer_check mitigations=off ${NLDO_VCAN_VM_APPEND:-} nldo.ifaces=$ifaces nldo.txqlen=$txqlen nldo.mtu=$mtu nldo.bitrate=$bitrate nldo.out=$outdir"
 [ -n "$keep" ] && append="$append nldo.keep=$keep"
 [ "${#append}" -lt 2000 ] || die "kernel command line too long (${#append} chars)"
 
 console_log="$vmdir/console.log"
 t_start=$(date +%s%N)
+# One host thread per vCPU when there are several (MTTCG; qemu's default for x86 guests, named
+# so that a qemu with another default does not serialise them).
+accel=(-accel tcg)
+[ "$smp" -gt 1 ] && accel=(-accel tcg,thread=multi)
+[ -n "$cpu_model" ] && accel+=(-cpu "$cpu_model")
 boot() {  # $1 = time limit in s
   rm -f "$vmdir/status"
   # stdin from /dev/null: qemu must not grab the caller's terminal; the serial port is stdout.
-  timeout --kill-after=5 "$1" qemu-system-x86_64 -accel tcg -m "$memory_mb" -smp "$smp" \
+  timeout --kill-after=5 "$1" nice -n "$niceness" qemu-system-x86_64 "${accel[@]}" -m "$memory_mb" -smp "$smp" \
       -display none -monitor none -serial stdio -no-reboot -nic none \
       -kernel "$cache/vmlinux" -initrd "$cache/initrd.cpio.gz" -append "$append" \
       -device isa-debug-exit,iobase=0xf4,iosize=0x04 \
