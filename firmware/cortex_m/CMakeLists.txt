@@ -10,6 +10,8 @@
 #   nldo_fw_scara_float    SCARA, float
 #   nldo_fw_puma_float     PUMA 560 (SerialChain<6, float>)
 #   nldo_fw_scara_q16_paced       (Cortex-M3) 1 kHz SysTick pacing on mps2 (25 MHz)
+#   nldo_fw_scara_q16_watchdog    (Cortex-M3) mps2's hardware watchdog kicked every cycle, a hang
+#                                 injected at cycle 64: the NMI must stop the outputs
 #   nldo_fw_scara_q16_stm32f407   (Cortex-M4F) the real-board build: stm32f407.ld, 168 MHz
 #                                 SysTick pacing, no semihosting (see README.md: flashing)
 cmake_minimum_required(VERSION 3.22)
@@ -93,6 +95,15 @@ endif()
 if("paced" IN_LIST NLDO_FW_IMAGES AND CMAKE_SYSTEM_PROCESSOR STREQUAL "cortex-m3")
   nldo_fw_image(nldo_fw_scara_q16_paced APP SCARA_Q16 DEFINES NLDO_FW_PACED_1KHZ
                 NLDO_FW_CORE_CLOCK_HZ=25000000u)
+  # The watchdog path: a hang injected at cycle 64 (of 128) must end in the NMI with the
+  # outputs zero. Free-running (not paced): QEMU 7.2's CMSDK watchdog does not keep time with
+  # SysTick across WFI (measured: with -icount sleep=off it fires 1 ms after being armed,
+  # with sleep=on or without -icount it runs 10-30 % fast), so under QEMU it is tested where
+  # no WFI occurs; its clock while executing matches SysTick's (5002 vs 5001 ticks measured).
+  # Timeout 1000 ticks (40 us, ~12 free-running cycles of ~80 ticks): the 64 cycles before the
+  # stall take ~5100 ticks, so they pass only because every cycle kicks.
+  nldo_fw_image(nldo_fw_scara_q16_watchdog APP SCARA_Q16 DEFINES NLDO_FW_CORE_CLOCK_HZ=25000000u
+                NLDO_FW_CMSDK_WATCHDOG NLDO_FW_WATCHDOG_STALL_AT_CYCLE=64 NLDO_FW_WATCHDOG_TIMEOUT_TICKS=1000u)
 endif()
 if("board" IN_LIST NLDO_FW_IMAGES AND CMAKE_SYSTEM_PROCESSOR STREQUAL "cortex-m4f")
   nldo_fw_image(nldo_fw_scara_q16_stm32f407 APP SCARA_Q16 LINKER_SCRIPT ${_fw_dir}/stm32f407.ld

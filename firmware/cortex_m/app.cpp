@@ -13,6 +13,11 @@
 //   NLDO_FW_PACED_1KHZ       the real-board pacing: SysTick at 1 kHz from NLDO_FW_CORE_CLOCK_HZ,
 //                            one cycle per tick (WFI in between), overruns counted. Without it
 //                            the replay runs free and is measured (QEMU -icount shift=0).
+//   NLDO_FW_CMSDK_WATCHDOG   (mps2) the hardware watchdog: 2 periods, kicked after every
+//                            completed cycle; if the loop stops, the NMI stops the outputs
+//                            (ReplayBackend::emergency_stop: torque zero, output stage off)
+//                            before it reports. NLDO_FW_WATCHDOG_STALL_AT_CYCLE=k injects a hang
+//                            (a loop that never returns) at cycle k: the test of that path.
 //
 // The run prints (all "name value" lines; the report script parses them):
 //   digest        FNV-1a of torque and tau_hat of every cycle (must match the host)
@@ -111,7 +116,40 @@ void print(const char* name, std::uint32_t value, int base = 10) {
 const Model g_model = make_model();
 Backend g_backend(kQRaw, kQdRaw, rec::kRecordedSamples, rec::kRecordedPeriodUs);
 
+#if defined(NLDO_FW_CMSDK_WATCHDOG)
+#if defined(NLDO_FW_WATCHDOG_TIMEOUT_TICKS)
+constexpr std::uint32_t kWatchdogTimeoutTicks = NLDO_FW_WATCHDOG_TIMEOUT_TICKS;
+#else
+constexpr std::uint32_t kWatchdogTimeoutTicks = 2u * (NLDO_FW_CORE_CLOCK_HZ / 1000u);  // 2 periods
+#endif
+volatile std::uint32_t g_cycle = 0;               // the cycle in progress
+volatile std::uint32_t g_last_kick_ticks = 0;     // SysTick time of the last kick
+#endif
+
 }  // namespace
+
+#if defined(NLDO_FW_CMSDK_WATCHDOG)
+// The NMI of a missed kick: the outputs first (no loop state is touched: the loop may be
+// anywhere in its cycle), then the report. Exit 0 only for the injected stall at its cycle.
+extern "C" void nldo_fw_on_watchdog() {
+  g_backend.emergency_stop();
+  const std::uint32_t latency = nldo_fw_ticks() - g_last_kick_ticks;
+  bool zero = g_backend.stopped();
+  for (int i = 0; i < kDof; ++i) zero = zero && g_backend.applied_torque()(i) == Scalar(0);
+  print("watchdog_fired_in_cycle", g_cycle);
+  print("watchdog_ticks_since_last_kick", latency);
+  print("watchdog_timeout_ticks", kWatchdogTimeoutTicks);
+  print("watchdog_kicks", nldo_fw_watchdog_kicks());
+  print("watchdog_outputs_zero", zero ? 1u : 0u);
+#if defined(NLDO_FW_WATCHDOG_STALL_AT_CYCLE)
+  const bool expected = g_cycle == NLDO_FW_WATCHDOG_STALL_AT_CYCLE && zero && latency >= kWatchdogTimeoutTicks;
+  nldo_fw_write0(expected ? "watchdog: the injected stall was caught, outputs zero\n" : "watchdog: FAILED\n");
+  nldo_fw_exit(expected ? 0 : 1);
+#else
+  nldo_fw_exit(2);  // an unexpected stall of the control loop
+#endif
+}
+#endif
 
 namespace nldo::fw::app {
 Controller g_controller(g_model);
@@ -134,6 +172,10 @@ int main() {
   const bool timed = nldo_fw_start_systick(0x00FFFFFFu);
 #endif
   const std::uint32_t calibration = timed ? nldo_fw_calibration_ticks(1000000u) : 0u;
+#if defined(NLDO_FW_CMSDK_WATCHDOG)
+  if (!nldo_fw_watchdog_start(kWatchdogTimeoutTicks)) ++failures;
+  g_last_kick_ticks = nldo_fw_ticks();
+#endif
   // Cost of one nldo_fw_ticks() pair, averaged (subtracted from the means by the report).
   std::uint32_t overhead_sum = 0;
   for (int k = 0; k < rec::kRecordedSamples; ++k) {
@@ -157,8 +199,20 @@ int main() {
     const std::uint32_t period_start = woke * (kReload + 1u);
 #endif
     const std::uint32_t t0 = nldo_fw_ticks();
+#if defined(NLDO_FW_CMSDK_WATCHDOG)
+    g_cycle = static_cast<std::uint32_t>(k);
+#if defined(NLDO_FW_WATCHDOG_STALL_AT_CYCLE)
+    if (k == NLDO_FW_WATCHDOG_STALL_AT_CYCLE) {
+      for (;;) __asm__ volatile("" ::: "memory");  // the injected hang: no return, no kick
+    }
+#endif
+#endif
     const auto r = nldo::fw::app::cycle(ref);
     const std::uint32_t t1 = nldo_fw_ticks();
+#if defined(NLDO_FW_CMSDK_WATCHDOG)
+    nldo_fw_watchdog_kick();  // after a whole cycle: a loop stuck anywhere in it is caught
+    g_last_kick_ticks = nldo_fw_ticks();
+#endif
     cycle_ticks.add(t1 - t0);
 #if defined(NLDO_FW_PACED_1KHZ)
     if (t1 - period_start > period_ticks_max) period_ticks_max = t1 - period_start;
@@ -212,6 +266,10 @@ int main() {
   print("paced_busy_ticks_max", period_ticks_max);
   print("paced_overruns", overruns);
   if (overruns != 0u) ++failures;
+#endif
+#if defined(NLDO_FW_CMSDK_WATCHDOG)
+  print("watchdog_kicks", nldo_fw_watchdog_kicks());
+  if (nldo_fw_watchdog_kicks() != static_cast<std::uint32_t>(rec::kRecordedSamples)) ++failures;
 #endif
   print("stack_used_bytes", nldo_fw_stack_used_bytes());
   print("stack_size_bytes", nldo_fw_stack_size_bytes());

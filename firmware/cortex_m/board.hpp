@@ -25,6 +25,17 @@ std::uint32_t nldo_fw_wait_for_systick(std::uint32_t seen);
 // instruction calibration under QEMU -icount.
 std::uint32_t nldo_fw_calibration_ticks(std::uint32_t iterations);
 
+// Hardware watchdog (mps2: the CMSDK APB watchdog at 0x4000_8000, clocked at 25 MHz, its
+// interrupt wired to NMI). Started with a timeout in watchdog-clock ticks, it must be kicked
+// before the timeout; otherwise the NMI calls nldo_fw_on_watchdog() (the application's: make
+// the outputs safe first, then report) and, should that return, exits with status 3. A second
+// timeout without a kick resets the core (RESEN): the last line of defence if the NMI path
+// itself hangs. Returns false where the board has none (the host twin).
+bool nldo_fw_watchdog_start(std::uint32_t timeout_ticks);
+void nldo_fw_watchdog_kick();
+std::uint32_t nldo_fw_watchdog_kicks();
+void nldo_fw_on_watchdog();  // defined by the application (weak default: report and exit 3)
+
 // Stack painted with a pattern at reset: size of the stack region and the deepest use so far.
 std::uint32_t nldo_fw_stack_size_bytes();
 std::uint32_t nldo_fw_stack_used_bytes();

@@ -85,11 +85,21 @@ class ReplayBackend {
   hal::HalStatus write(const Command& command) noexcept {
     ++counters_.writes;
     for (int i = 0; i < N; ++i) {
-      const bool on = enabled_ && (command.enable_mask & (1u << i)) != 0;
+      const bool on = enabled_ && !stopped_ && (command.enable_mask & (1u << i)) != 0;
       applied_(i) = on ? command.torque(i) : Scalar(0);
     }
     return hal::HalStatus::kOk;
   }
+
+  // The watchdog's path (an interrupt, while the loop may be anywhere in its cycle): the
+  // output stage off and every torque zero, latched until reset; touches no loop state. On a
+  // board this is the gate-driver enable pin and the PWM compare registers.
+  void emergency_stop() noexcept {
+    stopped_ = true;
+    enabled_ = false;
+    for (int i = 0; i < N; ++i) applied_(i) = Scalar(0);
+  }
+  bool stopped() const noexcept { return stopped_; }
 
   std::uint64_t now_us() const noexcept { return now_us_; }
   const hal::HalCounters& counters() const { return counters_; }
@@ -103,6 +113,7 @@ class ReplayBackend {
   std::uint32_t period_us_;
   int next_ = 0;
   bool configured_ = false;
+  volatile bool stopped_ = false;
   bool enabled_ = false;
   std::uint64_t now_us_ = 0;
   Vec<Scalar, N> applied_ = Vec<Scalar, N>::Zero();

@@ -61,6 +61,15 @@ constexpr std::uint32_t kCsrEnable = 1u << 0, kCsrTickInt = 1u << 1, kCsrClkSour
 volatile std::uint32_t g_systick_interrupts = 0;
 std::uint32_t g_systick_reload = 0;
 
+// CMSDK APB watchdog (ARM DDI0479C 4.7) on mps2-an385/an386. LOCK: 0x1ACCE551 unlocks the
+// write access to the other registers, any other value locks it.
+constexpr std::uintptr_t kWdogBase = 0x40008000u;
+volatile std::uint32_t& wdog(std::uintptr_t offset) { return *reinterpret_cast<volatile std::uint32_t*>(kWdogBase + offset); }
+constexpr std::uintptr_t kWdogLoad = 0x000, kWdogControl = 0x008, kWdogIntClr = 0x00C, kWdogMis = 0x014, kWdogLock = 0xC00;
+constexpr std::uint32_t kWdogUnlock = 0x1ACCE551u, kWdogIntEn = 1u << 0, kWdogResEn = 1u << 1;
+bool g_wdog_running = false;
+volatile std::uint32_t g_wdog_kicks = 0;
+
 #if defined(NLDO_FW_NO_SEMIHOSTING)
 std::uint32_t semihost(std::uint32_t, const void*) { return 0; }
 #else
@@ -87,6 +96,16 @@ std::uint32_t semihost(std::uint32_t operation, const void* argument) {
   nldo_fw_exit(static_cast<int>(128u + (ipsr & 0x1FFu)));
 }
 
+// NMI: the watchdog's (its masked interrupt status set), else an unexpected one.
+void NMI_Handler() {
+  if (g_wdog_running && (wdog(kWdogMis) & 1u) != 0u) {
+    nldo_fw_on_watchdog();
+    nldo_fw_write0("nldo fw: watchdog: the control loop stopped kicking\n");
+    nldo_fw_exit(3);
+  }
+  fault_handler();
+}
+
 using Handler = void (*)();
 
 struct VectorTable {
@@ -98,7 +117,7 @@ __attribute__((used, section(".isr_vector"))) const VectorTable g_vector_table =
     _estack,
     {
         Reset_Handler,    // 1 Reset
-        fault_handler,    // 2 NMI
+        NMI_Handler,      // 2 NMI (the watchdog on mps2)
         fault_handler,    // 3 HardFault
         fault_handler,    // 4 MemManage
         fault_handler,    // 5 BusFault
@@ -140,6 +159,28 @@ void nldo_fw_exit(int status) {
 }
 
 void SysTick_Handler() { g_systick_interrupts = g_systick_interrupts + 1u; }
+
+bool nldo_fw_watchdog_start(std::uint32_t timeout_ticks) {
+  wdog(kWdogLock) = kWdogUnlock;
+  wdog(kWdogLoad) = timeout_ticks;
+  wdog(kWdogIntClr) = 1u;
+  wdog(kWdogControl) = kWdogIntEn;
+  wdog(kWdogLock) = 0u;  // locked: a stray write cannot stop it
+  g_wdog_running = true;
+  g_wdog_kicks = 0u;
+  return true;
+}
+
+void nldo_fw_watchdog_kick() {
+  wdog(kWdogLock) = kWdogUnlock;
+  wdog(kWdogIntClr) = 1u;  // clears the interrupt and reloads the counter from LOAD
+  wdog(kWdogLock) = 0u;
+  g_wdog_kicks = g_wdog_kicks + 1u;
+}
+
+std::uint32_t nldo_fw_watchdog_kicks() { return g_wdog_kicks; }
+
+__attribute__((weak)) void nldo_fw_on_watchdog() {}
 
 bool nldo_fw_start_systick(std::uint32_t reload) {
   syst_csr() = 0u;

@@ -169,11 +169,21 @@ endforeach()
 # -icount shift=0,sleep=off: virtual time = instructions (1 ns each), and idle time (WFI) jumps
 # to the next SysTick, so the run is deterministic and takes ~0.2 s; in real time a loaded
 # host would make QEMU itself overrun the period.
-add_test(NAME cross.cortex-m3.firmware_paced_1khz
-  COMMAND ${NLDO_QEMU_SYSTEM_ARM} -M mps2-an385 -nographic -monitor none -serial none
-          -semihosting-config enable=on,target=native -icount shift=0,sleep=off
-          -kernel ${CMAKE_CURRENT_BINARY_DIR}/firmware-cortex-m3/nldo_fw_scara_q16_paced.elf)
-set_tests_properties(cross.cortex-m3.firmware_paced_1khz PROPERTIES
-  TIMEOUT 30 FIXTURES_REQUIRED cross_cortex-m3_fw_built
-  PASS_REGULAR_EXPRESSION "paced_overruns 0\n.*failures 0")
+# One firmware image under mps2-an385 with -icount shift=0,sleep=off; passes on `regex`.
+function(nldo_add_mps2_image_test name image regex)
+  add_test(NAME ${name}
+    COMMAND ${NLDO_QEMU_SYSTEM_ARM} -M mps2-an385 -nographic -monitor none -serial none
+            -semihosting-config enable=on,target=native -icount shift=0,sleep=off
+            -kernel ${CMAKE_CURRENT_BINARY_DIR}/firmware-cortex-m3/${image}.elf)
+  set_tests_properties(${name} PROPERTIES TIMEOUT 30 FIXTURES_REQUIRED cross_cortex-m3_fw_built
+    PASS_REGULAR_EXPRESSION "${regex}")
+endfunction()
+nldo_add_mps2_image_test(cross.cortex-m3.firmware_paced_1khz nldo_fw_scara_q16_paced "paced_overruns 0\n.*failures 0")
+# The hardware watchdog (CMSDK APB watchdog, NMI): a hang injected at cycle 64 of the replay
+# stops the kicks; after the timeout (1000 ticks at 25 MHz; the 64 cycles before take ~5100,
+# so they pass only because each kicks) the NMI zeroes
+# the outputs (ReplayBackend::emergency_stop) and reports; exit 0 only if it fired in cycle 64,
+# with the outputs zero and at least the timeout after the last kick.
+nldo_add_mps2_image_test(cross.cortex-m3.firmware_watchdog_catches_a_stalled_loop nldo_fw_scara_q16_watchdog
+  "watchdog_fired_in_cycle 64\n.*watchdog_kicks 64\nwatchdog_outputs_zero 1\nwatchdog: the injected stall was caught")
 

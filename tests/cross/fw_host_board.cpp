@@ -23,4 +23,7 @@ std::uint32_t nldo_fw_wait_for_systick(std::uint32_t seen) { return seen + 1u; }
 std::uint32_t nldo_fw_calibration_ticks(std::uint32_t) { return 0; }
 std::uint32_t nldo_fw_stack_size_bytes() { return 0; }
 std::uint32_t nldo_fw_stack_used_bytes() { return 0; }
+bool nldo_fw_watchdog_start(std::uint32_t) { return false; }
+void nldo_fw_watchdog_kick() {}
+std::uint32_t nldo_fw_watchdog_kicks() { return 0; }
 }
