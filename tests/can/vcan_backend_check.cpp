@@ -162,9 +162,10 @@ void backend_run(const char* title, CanMasterConfig c, const char* if0, const ch
   std::printf("--- %s, %d cycles\n", title, cycles);
   std::snprintf(c.interfaces[0].name, sizeof c.interfaces[0].name, "%s", if0);
   if (c.interface_count > 1) std::snprintf(c.interfaces[1].name, sizeof c.interfaces[1].name, "%s", if1);
-  // Emulation stalls of 3-20 ms: the limits here tolerate them; the unit tests check the
-  // tight limits with a manual clock.
-  c.timing.max_missed_cycles = 100;
+  // Emulation stalls (usually 3-20 ms, on this shared host up to ~1 s: toolchain/vcan-vm/
+  // README.md): the limits here tolerate them, and the losses are checked exactly below (every
+  // TPDO the drives sent decoded); the unit tests check the tight limits with a manual clock.
+  c.timing.max_missed_cycles = 1000;
   c.timing.heartbeat_timeout_us = 2000000;
   c.timing.sdo_timeout_us = 1000000;
   c.timing.enable_timeout_us = 2000000;

@@ -22,7 +22,6 @@ if(TARGET nldo_can AND COMMAND nldo_add_vcan_test)
   target_compile_options(nldo_vcan_closed_loop PRIVATE -O2 -Wall -Wextra -Wpedantic -Wshadow -Wold-style-cast
                          -Wnull-dereference -Wdouble-promotion -Wformat=2 -Werror)
   target_compile_definitions(nldo_vcan_closed_loop PRIVATE EIGEN_NO_MALLOC)
-  set(vcan_out ${CMAKE_CURRENT_BINARY_DIR}/vcan-out/can_emulator.vcan_closed_loop)
   # The full manoeuvre (10001 cycles) at a 2 ms real period; the plant advances 1 ms per SYNC,
   # so the run is the in-process one whatever the real period. Under TCG (no KVM) a cycle costs
   # 0.7-0.9 ms of the VM's one CPU on an idle host (plant ~210-250 us, the threads' kernel work
@@ -38,16 +37,27 @@ if(TARGET nldo_can AND COMMAND nldo_add_vcan_test)
   # (New cache names, so that old build trees, cached at 20000 us / 2 s, take the new ones.)
   set(NLDO_VCAN_CLOSED_LOOP_PERIOD_US 2000 CACHE STRING "vcan closed loop: real period per cycle, us")
   set(NLDO_VCAN_CLOSED_LOOP_UNTIL_S 10 CACHE STRING "vcan closed loop: simulated seconds of the manoeuvre")
-  nldo_add_vcan_test(can_emulator.vcan_closed_loop
-    COMMAND $<TARGET_FILE:nldo_vcan_closed_loop> vm vcan0 ${vcan_out} ${NLDO_VCAN_CLOSED_LOOP_PERIOD_US} ${NLDO_VCAN_CLOSED_LOOP_UNTIL_S}
-    INTERFACES 1 CANDUMP candump.log TIMEOUT 150 NICE -10 OUTDIR ${vcan_out} FIXTURES_SETUP can_emulator_vcan_log)
-  if(NLDO_VCAN_TESTS)
-    # Alone: a real-time period in an emulated VM must not share the 2 host cores with another
-    # test (ctest -j2 in CI); the other slot waits the ~25 s.
-    set_tests_properties(can_emulator.vcan_closed_loop PROPERTIES RUN_SERIAL TRUE)
-    add_test(NAME can_emulator.vcan_check COMMAND nldo_vcan_closed_loop check ${vcan_out})
-    set_tests_properties(can_emulator.vcan_check PROPERTIES TIMEOUT 120 FIXTURES_REQUIRED can_emulator_vcan_log)
-  endif()
+  # The closed loop in the VM, then its check on the host: can_emulator.vcan_closed_loop<suffix>
+  # and can_emulator.vcan_check<suffix>, the master's cycle given to the binary.
+  # RUN_SERIAL: a real-time period in an emulated VM must not share the 2 host cores with
+  # another test (ctest -j2 in CI); the other slot waits the ~25 s.
+  function(nldo_add_vcan_closed_loop suffix cycle)
+    set(out ${CMAKE_CURRENT_BINARY_DIR}/vcan-out/can_emulator.vcan_closed_loop${suffix})
+    nldo_add_vcan_test(can_emulator.vcan_closed_loop${suffix}
+      COMMAND $<TARGET_FILE:nldo_vcan_closed_loop> vm vcan0 ${out} ${NLDO_VCAN_CLOSED_LOOP_PERIOD_US}
+              ${NLDO_VCAN_CLOSED_LOOP_UNTIL_S} ${cycle}
+      INTERFACES 1 CANDUMP candump.log TIMEOUT 150 NICE -10 OUTDIR ${out} FIXTURES_SETUP can_emulator_vcan_log${suffix})
+    if(NLDO_VCAN_TESTS)
+      set_tests_properties(can_emulator.vcan_closed_loop${suffix} PROPERTIES RUN_SERIAL TRUE)
+      add_test(NAME can_emulator.vcan_check${suffix} COMMAND nldo_vcan_closed_loop check ${out})
+      set_tests_properties(can_emulator.vcan_check${suffix} PROPERTIES TIMEOUT 120 FIXTURES_REQUIRED can_emulator_vcan_log${suffix})
+    endif()
+  endfunction()
+  nldo_add_vcan_closed_loop("" sync_after_write)
+  # The same with the master's cycle sync_before_read (SYNC in read(), a bounded wait for its
+  # TPDOs, event-driven RPDOs): the paper's Y = 95.8 I, no CST delay, compared with the plain
+  # in-process run.
+  nldo_add_vcan_closed_loop(_sync_before_read sync_before_read)
 endif()
 
 # The command-line program: its help and its option errors (no CAN needed).

@@ -63,7 +63,21 @@ using Emu = sim::can::DriveEmulator<4, SocketCanTransport>;
 using Backend = hal::can::CanBackend<4, double, SocketCanTransport, MonotonicClock>;
 using Loop = fw::ControlLoop<Backend, Ctl, 16>;
 
-constexpr double kY = 40.0;  // stable with the CST delay (test_can_closed_loop.cpp)
+// The master's cycle and the observer gain it allows (test_can_closed_loop.cpp):
+//   sync_after_write  Y = 40 I (the CST period of delay: dt lambda_max < 1), compared with the
+//                     in-process run over the plant that applies each torque one period late;
+//   sync_before_read  Y = 95.8 I, the paper's (no delay: dt lambda_max < 2), compared with the
+//                     plain SimBackend run.
+struct CycleChoice {
+  hal::can::CanCycle cycle = hal::can::CanCycle::kSyncAfterWrite;
+  double y = 40.0;
+};
+bool parse_cycle(const std::string& name, CycleChoice& out) {
+  if (name == "sync_after_write") out = CycleChoice{hal::can::CanCycle::kSyncAfterWrite, 40.0};
+  else if (name == "sync_before_read") out = CycleChoice{hal::can::CanCycle::kSyncBeforeRead, 95.8};
+  else return false;
+  return true;
+}
 
 // After a late wake-up the loop keeps its absolute schedule and catches up (the next
 // clock_nanosleep returns at once) instead of restarting it, so the average period measures
@@ -83,8 +97,13 @@ int fail(const char* what) {
 
 // Emulation under TCG stalls for 3-20 ms at times (shared/notes/vcan-in-qemu.md): the master
 // tolerates that many missed cycles and the loop that much sample age before it faults.
-hal::can::CanMasterConfig vm_machine(const char* iface) {
+// sync_before_read: read() waits at most 900 us for the TPDOs (the machine's period is the
+// simulated 1 ms, and the wait must stay below it; the drive thread's poll and plant step take
+// ~0.3-0.9 ms of the VM's CPU after the SYNC; a later answer is a held cycle, counted).
+hal::can::CanMasterConfig vm_machine(const char* iface, hal::can::CanCycle cycle) {
   hal::can::CanMasterConfig m = scara_fd_machine();
+  m.timing.cycle = cycle;
+  m.timing.tpdo_wait_us = 900;
   std::snprintf(m.interfaces[0].name, sizeof m.interfaces[0].name, "%s", iface);
   m.timing.max_missed_cycles = 200;
   m.timing.heartbeat_timeout_us = 1000000;
@@ -133,8 +152,9 @@ void softirq_threads_realtime() {
   }
 }
 
-int run_vm(const char* iface, const std::string& outdir, long period_us, double until_s) {
-  const hal::can::CanMasterConfig machine = vm_machine(iface);
+int run_vm(const char* iface, const std::string& outdir, long period_us, double until_s, const CycleChoice& choice) {
+  const hal::can::CanMasterConfig machine = vm_machine(iface, choice.cycle);
+  const double kY = choice.y;
   hal::can::SocketCanOptions so;
   so.fd = true;
   so.receive_buffer_bytes = 1 << 20;
@@ -283,6 +303,7 @@ int run_vm(const char* iface, const std::string& outdir, long period_us, double 
   const double run_s = static_cast<double>(last_us - first_us) * 1e-6;
   std::ofstream out(outdir + "/result.txt");
   out.precision(9);
+  out << "cycle " << hal::can::to_string(choice.cycle) << "\n";
   out << "faulted " << (faulted ? 1 : 0) << "\nperiod_us " << period_us << "\nuntil_s " << until_s << "\n"
       << "configure_ms " << static_cast<double>(t_configured - t_configure) * 1e-3 << "\n"
       << "cycles " << k << "\nrunning " << running << "\nheld " << held << "\n"
@@ -374,7 +395,7 @@ int run_profile(const char* iface) {
     Plant plant(m, sim::scara_friction_table2(), 2.0, 10);
     DelayedPlant delayed(plant);
     const double t0 = wall_us();
-    const RunResult r = run_sim_backend(delayed, kY, 1.0);
+    const RunResult r = run_sim_backend(delayed, CycleChoice{}.y, 1.0);
     std::printf("profile: in-process SimBackend loop (plant + controller) %.1f us per cycle over %ld cycles (%s)\n",
                 (wall_us() - t0) / static_cast<double>(r.cycles > 0 ? r.cycles : 1), r.cycles, r.ok ? "ok" : r.message.c_str());
   }
@@ -475,6 +496,11 @@ int check(const std::string& outdir) {
   std::map<std::string, std::string> r = read_result(outdir + "/result.txt");
   if (r.empty()) return fail("result.txt missing (did the VM run?)");
   auto num = [&](const char* key) { return std::strtod(r[key].c_str(), nullptr); };
+  CycleChoice choice;
+  if (!parse_cycle(r["cycle"], choice)) return fail("result.txt: no cycle");
+  const bool sync_before_read = choice.cycle == hal::can::CanCycle::kSyncBeforeRead;
+  const double kY = choice.y;
+  std::printf("cycle %s, Y = %.1f I\n", r["cycle"].c_str(), kY);
 
   std::ifstream log(outdir + "/candump.log");
   if (!log) return fail("candump.log missing");
@@ -536,7 +562,10 @@ int check(const std::string& outdir) {
   const double periods = num("emu_periods");
   expect(num("emu_tpdos") == 4.0 * periods, "lost frames = 0: the drives answered every SYNC (" + r["emu_tpdos"] + " TPDOs, " +
                                                 r["emu_periods"] + " SYNCs)");
-  expect(num("master_tpdos") == num("emu_tpdos") - 4.0, "lost frames = 0: the master decoded every TPDO but the last SYNC's");
+  // sync_after_write: every TPDO but the last SYNC's (sent as the run ended); sync_before_read:
+  // every one (each read() waits for its own SYNC's).
+  const double unanswered = sync_before_read ? 0.0 : 4.0;
+  expect(num("master_tpdos") == num("emu_tpdos") - unanswered, "lost frames = 0: the master decoded every TPDO of its SYNCs");
   // The candump log, decoded independently, must hold every cyclic frame the endpoints'
   // counters prove the bus carried. candump drops only when its socket queue overflows: the
   // 4 MiB receive buffer (run.sh: -r 4194304) holds 10923 of these FD frames (measured by
@@ -546,7 +575,10 @@ int check(const std::string& outdir) {
   // below the catching-up real-time threads. With the log on tmpfs and candump at SCHED_FIFO 50
   // (run.sh), 0 in every run. So the bound is 0 (it was 25 %).
   const long logged_pdo = tpdos + rpdos + syncs;
-  const double sent_pdo = 4.0 * periods + 4.0 * periods + periods;
+  // sync_before_read: configure() and enable() each end with a zero-torque RPDO set and no
+  // SYNC (the next read() sends it), so 2 sets of 4 RPDOs more than SYNC periods.
+  const double extra_rpdos = sync_before_read ? 8.0 : 0.0;
+  const double sent_pdo = 4.0 * periods + (4.0 * periods + extra_rpdos) + periods;
   const double candump_drops = sent_pdo - static_cast<double>(logged_pdo);
   std::printf("candump dropped %.0f of %.0f cyclic frames (%.3f %%)\n", candump_drops, sent_pdo, 100.0 * candump_drops / sent_pdo);
   expect(candump_drops == 0.0, "the log holds every cyclic frame (SYNC, RPDO, TPDO) that the endpoints counted");
@@ -599,17 +631,17 @@ int check(const std::string& outdir) {
   const model::Scara<double> plant_model;
   Plant ref_plant(plant_model, sim::scara_friction_table2(), 2.0, 10);
   DelayedPlant delayed(ref_plant);
-  const RunResult ref = run_sim_backend(delayed, kY, until_s);
+  const RunResult ref = sync_before_read ? run_sim_backend(ref_plant, kY, until_s) : run_sim_backend(delayed, kY, until_s);
   expect(ref.ok, "the in-process reference ran");
   std::istringstream rs(r["rms"]);
   V4 rms_vm;
   rs >> rms_vm(0) >> rms_vm(1) >> rms_vm(2) >> rms_vm(3);
-  const V4 tol = rms_tolerance(vm_machine("vcan0"), kY);
+  const V4 tol = rms_tolerance(vm_machine("vcan0", choice.cycle), kY);
   expect(num("held") <= 0.01 * num("cycles"), "held cycles <= 1 % (" + r["held"] + ")");
   for (int i = 0; i < 4; ++i) {
     char buf[200];
-    std::snprintf(buf, sizeof buf, "joint %d RMS: vcan %.4e, in-process (CST delay) %.4e, |diff| %.2e <= %.2e", i + 1, rms_vm(i), ref.rms(i),
-                  std::fabs(rms_vm(i) - ref.rms(i)), tol(i));
+    std::snprintf(buf, sizeof buf, "joint %d RMS (Y = %.1f I): vcan %.4e, in-process (%s) %.4e, |diff| %.2e <= %.2e", i + 1, kY,
+                  rms_vm(i), sync_before_read ? "no delay" : "CST delay", ref.rms(i), std::fabs(rms_vm(i) - ref.rms(i)), tol(i));
     expect(std::fabs(rms_vm(i) - ref.rms(i)) <= tol(i), buf);
   }
   return failures == 0 ? 0 : 1;
@@ -619,10 +651,14 @@ int check(const std::string& outdir) {
 
 int main(int argc, char** argv) {
   const std::string mode = argc >= 2 ? argv[1] : "";
-  if (mode == "vm" && argc >= 4 && argc <= 6)
-    return run_vm(argv[2], argv[3], argc >= 5 ? std::atol(argv[4]) : 1000, argc >= 6 ? std::atof(argv[5]) : kDurationS);
+  if (mode == "vm" && argc >= 4 && argc <= 7) {
+    CycleChoice choice;
+    if (argc >= 7 && !parse_cycle(argv[6], choice)) return fail("cycle: sync_after_write or sync_before_read");
+    return run_vm(argv[2], argv[3], argc >= 5 ? std::atol(argv[4]) : 1000, argc >= 6 ? std::atof(argv[5]) : kDurationS, choice);
+  }
   if (mode == "check" && argc == 3) return check(argv[2]);
   if (mode == "profile" && argc == 3) return run_profile(argv[2]);
-  std::fprintf(stderr, "usage: %s vm <iface> <outdir> [period_us [until_s]] | check <outdir> | profile <iface>\n", argv[0]);
+  std::fprintf(stderr, "usage: %s vm <iface> <outdir> [period_us [until_s [sync_after_write|sync_before_read]]] | check <outdir> | profile <iface>\n",
+               argv[0]);
   return 2;
 }

@@ -140,13 +140,10 @@ if(TARGET nldo_joint_controller_can AND TARGET nldo_can_emulator AND NLDO_VCAN_T
   endforeach()
   set(vm_out ${CMAKE_CURRENT_BINARY_DIR}/vcan-out/can_vcan_vm)
   # The drive silence starts at the emulator's SYNC period 100: ~2 s into the 6 s run.
-  add_test(NAME firmware.linux_app.can_vcan_vm
-    COMMAND ${NLDO_VCAN_VM_SCRIPTS}/run.sh --cache ${NLDO_VCAN_VM_CACHE} --outdir ${vm_out} --timeout 150 --smp 2
-            --interfaces 1 --mtu 16 --
-            /bin/sh ${CMAKE_CURRENT_SOURCE_DIR}/vcan_can_run.sh $<TARGET_FILE:nldo_vm_can_emulator>
-            $<TARGET_FILE:nldo_vm_joint_controller_can> ${CMAKE_CURRENT_SOURCE_DIR}/backends ${vm_out}/runs 100)
-  set_tests_properties(firmware.linux_app.can_vcan_vm PROPERTIES TIMEOUT 180 FIXTURES_REQUIRED vcan_vm
-                       FIXTURES_SETUP firmware_can_vm_runs)
+  nldo_add_vcan_test(firmware.linux_app.can_vcan_vm
+    COMMAND /bin/sh ${CMAKE_CURRENT_SOURCE_DIR}/vcan_can_run.sh $<TARGET_FILE:nldo_vm_can_emulator>
+            $<TARGET_FILE:nldo_vm_joint_controller_can> ${CMAKE_CURRENT_SOURCE_DIR}/backends ${vm_out}/runs 100
+    INTERFACES 1 MTU 16 SMP 2 TIMEOUT 150 OUTDIR ${vm_out} FIXTURES_SETUP firmware_can_vm_runs)
   foreach(part closed_loop fault missing)
     add_test(NAME firmware.linux_app.can_vcan_${part}_check
       COMMAND ${CMAKE_COMMAND} -DOUT=${vm_out}/runs -DPART=${part} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_can_vm.cmake)

@@ -50,7 +50,12 @@ function(nldo_add_vcan_test name)
   add_test(NAME ${name} COMMAND ${NLDO_VCAN_VM_SCRIPTS}/run.sh ${opts} -- ${ARG_COMMAND})
   math(EXPR ctest_timeout "${ARG_TIMEOUT} + 30")
   set(required vcan_vm ${ARG_FIXTURES_REQUIRED})
-  set_tests_properties(${name} PROPERTIES TIMEOUT ${ctest_timeout} FIXTURES_REQUIRED "${required}")
+  # One VM at a time (RESOURCE_LOCK): each VM's TCG thread takes a whole host core, and with
+  # two VMs beside the other tests on this 2-core machine one was starved for over 100 ms (a
+  # CI run: vcan.can_backend_candump faulted on its TPDO timeout while
+  # firmware.linux_app.can_vcan_vm ran with two vCPUs). Non-VM tests still run beside a VM.
+  set_tests_properties(${name} PROPERTIES TIMEOUT ${ctest_timeout} FIXTURES_REQUIRED "${required}"
+                       RESOURCE_LOCK nldo_vcan_vm)
   if(ARG_FIXTURES_SETUP)
     set_tests_properties(${name} PROPERTIES FIXTURES_SETUP "${ARG_FIXTURES_SETUP}")
   endif()
