@@ -213,27 +213,14 @@ TEST(CanClosedLoop, ScaraPickAndPlaceOverCanFdMatchesTheInProcessSimulation) {
 // delayed plant diverges with Y = 95.8 and holds with the Y = 40 used over CAN.
 TEST(CanClosedLoop, TheCstDelayHalvesTheObserverGainLimit) {
   const model::Scara<double> plant_model;
+  // Seconds the delayed loop runs before it faults (duration_s: survived), through the same
+  // run_sim_backend as the references above.
   auto run = [&](double y, double duration_s) {
     Plant plant(plant_model, sim::scara_friction_table2(), 2.0, 10);
     DelayedPlant delayed(plant);
-    hal::SimBackendConfig bc;
-    bc.period_s = kPeriodS;
-    using B = hal::SimBackend<DelayedPlant>;
-    B backend(delayed, bc);
-    const model::Scara<double> ctl_model;
-    Ctl ctl(ctl_model);
-    auto loop = std::make_unique<fw::ControlLoop<B, Ctl, 16>>(backend, ctl);
-    EXPECT_EQ(loop->configure({}, nldo_config(y)), fw::LoopError::kNone);
-    loop->request_enable();
-    const long n = std::lround(duration_s / kPeriodS);
-    for (long k = 0; k < n; ++k) {
-      const auto c = loop->cycle(reference_at(static_cast<double>(k) * kPeriodS));
-      typename fw::ControlLoop<B, Ctl, 16>::Record rec;
-      while (loop->telemetry().pop(rec)) {
-      }
-      if (c.state != fw::LoopState::kRunning) return static_cast<double>(k) * kPeriodS;
-    }
-    return duration_s;  // survived
+    const RunResult r = run_sim_backend(delayed, y, duration_s);
+    EXPECT_NE(r.message, "loop configuration refused");
+    return r.ok ? duration_s : static_cast<double>(r.cycles) * kPeriodS;
   };
   EXPECT_LT(run(95.8, 2.0), 2.0);  // faults (non-finite sample) at about 1.07 s
   EXPECT_EQ(run(40.0, 2.0), 2.0);
