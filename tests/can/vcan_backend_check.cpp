@@ -217,7 +217,10 @@ void backend_run(const char* title, CanMasterConfig c, const char* if0, const ch
     b->write(cmd);
   }
   const double seconds = static_cast<double>(b->now_us() - t0) * 1e-6;
-  sleep_until(b->now_us() + 50000);  // let the last answers arrive
+  // Let the drives catch up before they are stopped: under emulation the drive thread can lag
+  // the loop by tens of SYNCs (a CI run: 40 behind after a 50 ms wait); 1 s is the stall this
+  // host was measured to inflict (toolchain/vcan-vm/README.md).
+  sleep_until(b->now_us() + 1000000);
   b->read(s);
   dt->join();
   const CanCounters& cc = b->can_counters();
