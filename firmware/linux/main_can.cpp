@@ -46,6 +46,7 @@ struct CanReport {
     std::fprintf(out, "can_tpdos %u\n", c.tpdos);
     std::fprintf(out, "can_complete_samples %u\n", c.complete_samples);
     std::fprintf(out, "can_missed_tpdo_cycles %u\n", c.missed_tpdo_cycles);
+    std::fprintf(out, "can_heartbeats %u stale=%u\n", c.heartbeats, c.stale_heartbeats);
     std::fprintf(out, "can_ignored unknown_ids=%u wrong_length=%u unexpected=%u\n", c.unknown_ids, c.wrong_length,
                  c.unexpected_frames);
     std::fprintf(out, "can_errors error_frames=%u bus_off=%u error_passive=%u tx_failures=%u kernel_rx_dropped=%u\n",

@@ -531,6 +531,33 @@ TEST(CanBackendFaults, DriveRebootSeenInHeartbeat) {
   expect_reaction(f, CanFault::kNmtStateLost);
 }
 
+// A heartbeat sent before the drive acted on NMT start (still pre-operational) can reach the
+// master after the start: seen in a vcan run under TCG, where it faulted the first cycle. It is
+// counted and not judged until the drive's first operational heartbeat; after that, the same
+// frame is a drive that left operational and faults.
+TEST(CanBackendFaults, PreOperationalHeartbeatFromBeforeTheStartIsNotJudged) {
+  Fixture f(load("scara_classic_two_buses.json"));
+  ASSERT_EQ(f.backend->configure(), HalStatus::kOk) << f.backend->error_text();
+  CanFrame preop;
+  preop.id = 0x700 + 2;
+  preop.len = 1;
+  preop.data[0] = 0x7F;
+  f.rig->drive[1].send(preop);
+  Backend::State s;
+  const Backend::Command zero{};
+  EXPECT_EQ(f.cycle(s, zero), HalStatus::kOk) << f.backend->error_text();
+  EXPECT_EQ(f.backend->can_counters().stale_heartbeats, 1u);
+  // The fake drives beat every 100 ms: 150 periods of 1 ms bring an operational one from each.
+  const std::uint32_t beats_before = f.backend->can_counters().heartbeats;
+  for (int k = 0; k < 150; ++k) ASSERT_EQ(f.cycle(s, zero), HalStatus::kOk) << k << ": " << f.backend->error_text();
+  ASSERT_GE(f.backend->can_counters().heartbeats, beats_before + 4u);
+  f.rig->drive[1].send(preop);
+  EXPECT_EQ(f.cycle(s, zero), HalStatus::kDeviceFault);
+  EXPECT_EQ(f.backend->fault_drive(), 1);
+  EXPECT_EQ(f.backend->can_counters().stale_heartbeats, 1u);
+  expect_reaction(f, CanFault::kNmtStateLost);
+}
+
 TEST(CanBackendFaults, MalformedAndUnknownFramesAreCountedAndIgnored) {
   Fixture f(load("scara_classic_two_buses.json"));
   f.start();

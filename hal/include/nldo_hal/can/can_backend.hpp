@@ -137,6 +137,8 @@ struct CanCounters {
   std::uint32_t missed_tpdo_cycles = 0;   // drive-cycles without one
   std::uint32_t emcy = 0, emcy_resets = 0;
   std::uint32_t heartbeats = 0;
+  std::uint32_t stale_heartbeats = 0;     // pre-operational, after NMT start, before the drive's first
+                                          // operational one: sent before it acted on the start (not judged)
   std::uint32_t unknown_ids = 0;          // ids routed to nothing: ignored
   std::uint32_t wrong_length = 0;         // known id, wrong DLC / malformed payload: ignored
   std::uint32_t unexpected_frames = 0;    // e.g. an SDO reply or RTR in the cycle: ignored
@@ -259,6 +261,7 @@ class CanBackend {
     for (int d = 0; d < N; ++d) {
       drive_[d].last_heartbeat_us = now;
       drive_[d].started = true;
+      drive_[d].operational_seen = false;
     }
     counters_ = HalCounters{};
     can_ = CanCounters{};
@@ -485,6 +488,7 @@ class CanBackend {
     std::uint64_t last_heartbeat_us = 0;
     canopen::NmtState nmt = canopen::NmtState::kPreOperational;
     bool seen_heartbeat = false, booted = false, started = false, faulted = false;
+    bool operational_seen = false;  // an operational heartbeat since NMT start
     std::uint16_t emcy_code = 0;
     // SDO exchange in progress (configure time).
     bool sdo_waiting = false;
@@ -683,7 +687,20 @@ class CanBackend {
       v.last_heartbeat_us = now;
       v.nmt = h.state;
       if (h.state == canopen::NmtState::kBootUp) v.booted = true;
-      if (in_cycle && v.started && h.state != canopen::NmtState::kOperational) latch(CanFault::kNmtStateLost, d, iface);
+      if (!v.started) return;
+      // A heartbeat carries the state when it was sent: one the drive sent before it acted on
+      // NMT start can arrive after it (in the master's receive queue, or overtaken by higher-
+      // priority frames in the drive's mailboxes). So the NMT state is judged from the drive's
+      // first operational heartbeat on; a boot-up always means a reboot (configure() waited for
+      // the boot-ups of the reset). A drive that never becomes operational sends no TPDOs: the
+      // TPDO timeout catches it.
+      if (h.state == canopen::NmtState::kOperational) {
+        v.operational_seen = true;
+      } else if (h.state != canopen::NmtState::kBootUp && !v.operational_seen) {
+        ++can_.stale_heartbeats;
+        return;
+      }
+      if (in_cycle && h.state != canopen::NmtState::kOperational) latch(CanFault::kNmtStateLost, d, iface);
       return;
     }
     if (kind == kRouteSdo && v.sdo_waiting) {
