@@ -29,6 +29,10 @@
 
 #include "nldo/core/scalar.hpp"
 
+#ifndef NLDO_Q_INLINE
+#define NLDO_Q_INLINE
+#endif
+
 namespace nldo::fixed {
 
 // Events recorded by Q arithmetic since the last reset_counters().
@@ -64,7 +68,7 @@ constexpr std::int64_t kInt32Min = INT32_MIN;
 
 // Round v / 2^shift to nearest, ties away from zero. shift in 1..62, |v| + 2^(shift-1) < 2^63.
 // Works on the magnitude so only non-negative values are shifted.
-constexpr std::int64_t round_shift_right(std::int64_t v, int shift) noexcept {
+NLDO_Q_INLINE constexpr std::int64_t round_shift_right(std::int64_t v, int shift) noexcept {
   const std::int64_t half = std::int64_t{1} << (shift - 1);
   return v >= 0 ? (v + half) >> shift : -((-v + half) >> shift);
 }
@@ -118,30 +122,30 @@ class Q {
   }
 
   // Clip an exact int64 result to the int32 range, counting a saturation if it was outside.
-  static constexpr Q saturate(std::int64_t wide) noexcept {
-    if (wide > detail::kInt32Max) {
-      detail::note_saturation();
-      return highest();
-    }
-    if (wide < detail::kInt32Min) {
-      detail::note_saturation();
-      return lowest();
-    }
+  NLDO_Q_INLINE static constexpr Q saturate(std::int64_t wide) noexcept {
+    // One unsigned compare for both bounds: in range iff wide - INT32_MIN fits 32 bits.
+    if (static_cast<std::uint64_t>(wide) - static_cast<std::uint64_t>(detail::kInt32Min) > std::uint64_t{UINT32_MAX})
+      return saturate_slow(wide);
     return from_raw(static_cast<std::int32_t>(wide));
+  }
+  // Out of line and cold: the inlined fast path above stays a compare and a branch.
+  __attribute__((noinline, cold)) static constexpr Q saturate_slow(std::int64_t wide) noexcept {
+    detail::note_saturation();
+    return wide > 0 ? highest() : lowest();
   }
 
   // --- arithmetic (exact in int64, then rounded as documented above, then saturated) ---
-  friend constexpr Q operator+(Q a, Q b) noexcept {
+  NLDO_Q_INLINE friend constexpr Q operator+(Q a, Q b) noexcept {
     return saturate(std::int64_t{a.raw_} + std::int64_t{b.raw_});
   }
-  friend constexpr Q operator-(Q a, Q b) noexcept {
+  NLDO_Q_INLINE friend constexpr Q operator-(Q a, Q b) noexcept {
     return saturate(std::int64_t{a.raw_} - std::int64_t{b.raw_});
   }
-  constexpr Q operator-() const noexcept { return saturate(-std::int64_t{raw_}); }
+  NLDO_Q_INLINE constexpr Q operator-() const noexcept { return saturate(-std::int64_t{raw_}); }
   constexpr Q operator+() const noexcept { return *this; }
 
   // |a*b| <= 2^62 fits int64; one 32x32->64 multiply (SMULL on Cortex-M), no division.
-  friend constexpr Q operator*(Q a, Q b) noexcept {
+  NLDO_Q_INLINE friend constexpr Q operator*(Q a, Q b) noexcept {
     const std::int64_t product = std::int64_t{a.raw_} * std::int64_t{b.raw_};
     return saturate(detail::round_shift_right(product, FracBits));
   }
@@ -165,9 +169,9 @@ class Q {
     return saturate(negative ? -q_mag : q_mag);
   }
 
-  constexpr Q& operator+=(Q other) noexcept { return *this = *this + other; }
-  constexpr Q& operator-=(Q other) noexcept { return *this = *this - other; }
-  constexpr Q& operator*=(Q other) noexcept { return *this = *this * other; }
+  NLDO_Q_INLINE constexpr Q& operator+=(Q other) noexcept { return *this = *this + other; }
+  NLDO_Q_INLINE constexpr Q& operator-=(Q other) noexcept { return *this = *this - other; }
+  NLDO_Q_INLINE constexpr Q& operator*=(Q other) noexcept { return *this = *this * other; }
   constexpr Q& operator/=(Q other) noexcept { return *this = *this / other; }
 
   friend constexpr bool operator==(Q a, Q b) noexcept { return a.raw_ == b.raw_; }
