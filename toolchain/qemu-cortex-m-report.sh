@@ -14,8 +14,8 @@
 #   stack: painted high-water mark of the whole run and the static bound from
 #   -fcallgraph-info=su (firmware/cortex_m/tools/stack_bound.py);
 #   controller state (sizeof JointController) and the whole loop object.
-# A second Cortex-M3 build compiles everything at -Os (NLDO_FW_HOT_PATH_FLAGS="") to show
-# what the -O2 hot path buys and costs.
+# A second Cortex-M3 build compiles the 1 kHz path at -O2 (NLDO_FW_HOT_PATH_FLAGS=-O2) to show
+# what optimising it for speed would buy and cost against the default all -Os image.
 #
 # Usage: toolchain/qemu-cortex-m-report.sh [build-root]   (default build/cortex-m-report)
 # Needs gcc-arm-none-eabi, libnewlib-arm-none-eabi, qemu-system-arm, python3, cmake, ninja.
@@ -33,17 +33,17 @@ build() {  # build <dir> <cpu> <hot flags>
   cmake --build "$1" --parallel 2 >/dev/null
 }
 
-[ -n "${NLDO_REPORT_NO_BUILD:-}" ] || build "$root/cortex-m3" cortex-m3 "-O2"
-[ -n "${NLDO_REPORT_NO_BUILD:-}" ] || build "$root/cortex-m4f" cortex-m4f "-O2"
-[ -n "${NLDO_REPORT_NO_BUILD:-}" ] || build "$root/cortex-m3-os" cortex-m3 ""
+[ -n "${NLDO_REPORT_NO_BUILD:-}" ] || build "$root/cortex-m3" cortex-m3 ""
+[ -n "${NLDO_REPORT_NO_BUILD:-}" ] || build "$root/cortex-m4f" cortex-m4f ""
+[ -n "${NLDO_REPORT_NO_BUILD:-}" ] || build "$root/cortex-m3-o2" cortex-m3 "-O2"
 
 value() { awk -v k="$1" '$1 == k { print $2 }' "$2"; }
 
 echo "| image | CPU | hot path | flash B (of it replay data) | static RAM B | instr/step mean (max) | instr/cycle mean (max) | 1 kHz budget used | stack painted / static bound B | controller state B |"
 echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
-for spec in "cortex-m3:mps2-an385:72:-O2" "cortex-m4f:mps2-an386:168:-O2" "cortex-m3-os:mps2-an385:72:-Os"; do
+for spec in "cortex-m3:mps2-an385:72:-Os" "cortex-m4f:mps2-an386:168:-Os" "cortex-m3-o2:mps2-an385:72:-O2"; do
   IFS=: read -r dir machine mhz hot <<<"$spec"
-  cpu=${dir%-os}
+  cpu=${dir%-o2}
   for app in scara_q16 scara_float puma_float; do
     elf="$root/$dir/nldo_fw_$app.elf"
     out="$root/$dir/nldo_fw_$app.run.txt"

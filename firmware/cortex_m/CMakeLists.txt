@@ -36,6 +36,8 @@ add_library(nldo_fw_cortex_m_headers INTERFACE)
 target_include_directories(nldo_fw_cortex_m_headers INTERFACE
   ${_fw_dir} ${NLDO_SOURCE_DIR}/hal/include ${NLDO_SOURCE_DIR}/firmware/include)
 target_link_libraries(nldo_fw_cortex_m_headers INTERFACE nldo::nldo)
+# Forced inlining of Eigen's kernels and the Q operators in every image TU (inline_policy.hpp).
+target_compile_options(nldo_fw_cortex_m_headers INTERFACE -include ${_fw_dir}/inline_policy.hpp)
 
 add_library(nldo_fw_startup OBJECT ${_fw_dir}/startup.cpp)
 target_link_libraries(nldo_fw_startup PRIVATE nldo_build_flags)
@@ -48,9 +50,9 @@ foreach(startup nldo_fw_startup nldo_fw_startup_nosemihosting)
   target_compile_options(${startup} PRIVATE -fstack-usage -fcallgraph-info=su)
 endforeach()
 
-# The 1 kHz path (control_step.cpp) is compiled for speed, the rest of the image for size
-# (app_config.hpp says why). Set to "" to measure an all -Os image.
-set(NLDO_FW_HOT_PATH_FLAGS "-O2" CACHE STRING "extra flags for control_step.cpp (the 1 kHz path)")
+# The whole image is -Os with forced inlining (inline_policy.hpp); extra flags for the 1 kHz
+# path (control_step.cpp) only, e.g. "-O2" to measure what optimising it for speed buys and costs.
+set(NLDO_FW_HOT_PATH_FLAGS "" CACHE STRING "extra flags for control_step.cpp (the 1 kHz path)")
 separate_arguments(_fw_hot_flags UNIX_COMMAND "${NLDO_FW_HOT_PATH_FLAGS}")
 set_source_files_properties(${_fw_dir}/control_step.cpp PROPERTIES COMPILE_OPTIONS "${_fw_hot_flags}")
 

@@ -1,8 +1,10 @@
 // The application's build-time selection (model, scalar, backend, loop) and the two hot entry
-// points. They live in control_step.cpp, which is compiled for speed (-O2) while the rest of
-// the image (configuration in double, printing, startup) is compiled for size (-Os): the
-// 1 kHz path is the only code whose instruction count matters, and -O2 on all of it would
-// double the flash (measured: 41 KiB vs 21 KiB for the SCARA Q16.16 image).
+// points. They live in control_step.cpp, apart from the configuration (in double), printing
+// and startup of app.cpp, so that the 1 kHz path can be given its own flags
+// (NLDO_FW_HOT_PATH_FLAGS). By default the whole image is -Os with Eigen's kernels and the Q
+// operators forced inline (inline_policy.hpp): -O2 on the hot path alone takes 24 % fewer
+// instructions but 2.3 KiB more flash, over the 24 KiB budget (SCARA Q16.16 on the M3:
+// README, "Bare-metal firmware").
 #pragma once
 
 #include <cstdint>

@@ -1,6 +1,6 @@
 // The 1 kHz path of the firmware: one ControlLoop cycle, and the JointController step alone
-// (for the report's per-step count). Compiled with -O2 (CMakeLists.txt), the rest at -Os; see
-// app_config.hpp. Nothing here is firmware-specific: it is the host's control step.
+// (for the report's per-step count). Its own flags: NLDO_FW_HOT_PATH_FLAGS (CMakeLists.txt,
+// app_config.hpp). Nothing here is firmware-specific: it is the host's control step.
 #include "app_config.hpp"
 
 namespace nldo::fw::app {

@@ -116,7 +116,7 @@ set_tests_properties(cross.bit_exact_host_vs_cortex_m PROPERTIES
 #                                     recorded sequence; the loop and the direct step agree)
 #   cross.cortex-m3.firmware_paced_1khz  the real-board pacing (1 kHz SysTick, WFI) on mps2:
 #                                     passes only if no period overran and no check failed
-# Images are MinSizeRel (-Os -DNDEBUG) with the 1 kHz path at -O2 (firmware/cortex_m), i.e.
+# Images are MinSizeRel (-Os -DNDEBUG, forced inlining: firmware/cortex_m/inline_policy.hpp), i.e.
 # what would be flashed. The QEMU runs here are plain (no -icount): the instruction counts
 # are the report's job (toolchain/qemu-cortex-m-report.sh), not a test's.
 set(fw_source_dir ${PROJECT_SOURCE_DIR}/firmware/cortex_m)
