@@ -74,16 +74,21 @@ if(PART STREQUAL "closed_loop")
   expect_eq("CAN errors" "${can_errors}" "error_frames=0 bus_off=0 error_passive=0 tx_failures=0 kernel_rx_dropped=0")
   value("${out}" can_ignored ignored)
   expect_eq("CAN frames ignored" "${ignored}" "unknown_ids=0 wrong_length=0 unexpected=0")
-  # Missed TPDO drive-cycles: a read that came before the drives' answer to the last SYNC. Under
-  # TCG that happens after an overrun (the runner then starts the next cycle at once, right after
-  # the previous write's SYNC: measured at the two cycles after enable(), which blocks for a few
-  # periods) and at emulation stalls (1-3 per run measured). Each such cycle is HELD by the loop
-  # (counted, the torque kept) and the TPDOs arrive for the next read: so every missed
-  # drive-cycle must lie in a held cycle (missed <= 4 x held), and held cycles stay rare
-  # (<= 20 of 300; 0-7 measured over four runs). A lost or malformed frame would show above.
+  # Missed TPDO drive-cycles: a read that came before the drives' answer to the last SYNC. The
+  # enabling cycle (enable() blocks ~44 ms, > 2 periods) no longer causes them: the runner
+  # restarts its schedule after it (restarted_schedule=1 below; 0 held in 6 of 6 runs, where
+  # 0-7 were measured before). What remains is a TCG emulation stall after which a cycle starts
+  # late, right after the previous write's SYNC (1-3 per run seen under CI load). Each such
+  # cycle is HELD by the loop (counted, the torque kept) and the TPDOs arrive for the next
+  # read: so every missed drive-cycle must lie in a held cycle (missed <= 4 x held), and held
+  # cycles stay rare (<= 5 of 300). A lost or malformed frame would show above.
+  value("${out}" enable_cycle_us enable_line)
+  if(NOT enable_line MATCHES "restarted_schedule=1$")
+    message(FATAL_ERROR "closed_loop: the enabling cycle did not restart the schedule: ${enable_line}")
+  endif()
   value("${out}" held_cycles held)
   math(EXPR max_missed "4 * ${held}")
-  if(missed GREATER max_missed OR held GREATER 20)
+  if(missed GREATER max_missed OR held GREATER 5)
     message(FATAL_ERROR "closed_loop: ${missed} missed TPDO drive-cycles in ${held} held cycles")
   endif()
   # The first measured position is the machine file's offsets (the emulated arm starts at 0),

@@ -450,6 +450,46 @@ TEST(CycleRunner, CountsOverrunsSkipsWholePeriodsAndEnablesAfterTheFirstSample) 
   EXPECT_FALSE(rig.backend.enabled());
 }
 
+// A backend whose enable() is a handshake of 3.5 periods on the scripted clock (CiA 402 over
+// CAN takes 3-4 bus periods).
+struct SlowEnableBackend : Sim {
+  SlowEnableBackend(Sim& s, ScriptedClock& c) : Sim(s), clock(&c) {}
+  hal::HalStatus enable() {
+    clock->now += 3'500'000;
+    return Sim::enable();
+  }
+  ScriptedClock* clock;
+};
+
+TEST(CycleRunner, TheEnablingCycleRestartsTheScheduleInsteadOfOverrunning) {
+  ScriptedClock clock;
+  Rig<SlowEnableBackend> rig(clock);
+  using Loop = fw::ControlLoop<SlowEnableBackend, Ctl, 256>;
+  ScriptedReference<Loop> ref{&clock, rig.loop.get()};
+  app::RunOptions ro;
+  ro.period_ns = 1'000'000;
+  ro.max_cycles = 20;
+  std::atomic<bool> stop{false};
+  app::RunStats st;
+  const std::int64_t t0 = clock.now;
+  app::run_cycles(*rig.loop, rig.backend, ref, clock, ro, stop, st);
+
+  EXPECT_EQ(rig.loop->counters().running_cycles, 19u);  // enabled in cycle 1
+  EXPECT_TRUE(st.enable_restarted_schedule);
+  EXPECT_EQ(st.enable_cycle_ns, 3'700'000);  // 0.2 ms of work + the 3.5 ms handshake
+  EXPECT_EQ(st.overruns, 0u);
+  EXPECT_EQ(st.skipped_periods, 0u);
+  EXPECT_EQ(st.timed_cycles, 19u);
+  EXPECT_EQ(st.max_cycle_ns, 200'000);  // the handshake is not a cycle time
+  // Every cycle woke on its deadline: cycle 2 one period after the enabling cycle's end
+  // (not at once, behind the SYNC it sent), then every period.
+  EXPECT_EQ(st.wake_latency.count(), 20u);
+  EXPECT_EQ(st.wake_latency.max_ns(), 0);
+  // Cycle 0 at t0 + 1 ms, cycle 1 at t0 + 2 ms ends at + 5.7 ms, cycle 2 at + 6.7 ms, cycle 19
+  // at + 23.7 ms ending 0.2 ms later.
+  EXPECT_EQ(clock.now - t0, 23'900'000);
+}
+
 TEST(CycleRunner, AutoEnableOffStaysDisabled) {
   Rig<PlainBackend> rig;
   using Loop = fw::ControlLoop<PlainBackend, Ctl, 256>;

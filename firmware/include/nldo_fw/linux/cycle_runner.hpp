@@ -8,6 +8,12 @@
 //     a fault: remembered (cycle, code, step error) for the report AFTER the loop
 //     end = now; next += period; end > next -> overrun; whole periods already past are
 //     skipped (counted), so a long stall does not turn into a burst of back-to-back cycles
+//     the ENABLING cycle (kWaitingForEnable -> kRunning: backend.enable() ran in it, a drive
+//     handshake of several bus periods on CAN) is timed apart (enable_cycle_ns, not in the cycle
+//     statistics) and, if it outlasted its period, restarts the schedule one period after
+//     its end instead of counting an overrun: the next cycle then reads the drives' answer to
+//     the SYNC the enabling cycle sent, where starting at once would read before it (a held
+//     cycle; measured 0-7 per 300-cycle vcan run before this)
 //   shutdown: loop.request_disable() (running: zero torque + disable), then explicitly a zero
 //   command with an empty mask and backend.disable() whatever the state (both idempotent).
 //
@@ -47,8 +53,11 @@ struct RunStats {
   std::uint64_t overruns = 0;         // cycles that ended after the next deadline
   std::uint64_t skipped_periods = 0;  // deadlines dropped after an overrun of > 1 period
   std::uint64_t interrupted_sleeps = 0;
-  std::int64_t max_cycle_ns = 0;      // wake-up to end of cycle
+  std::int64_t max_cycle_ns = 0;      // wake-up to end of cycle (the enabling cycle apart)
   std::int64_t total_cycle_ns = 0;
+  std::uint64_t timed_cycles = 0;     // cycles in max/total (all but the enabling cycle)
+  std::int64_t enable_cycle_ns = 0;   // the enabling cycle, wake-up to end
+  bool enable_restarted_schedule = false;  // it outlasted its period: schedule restarted after it
   LatencyHistogram<1000> wake_latency;  // 1 us bins up to 1 ms
   StopReason reason = StopReason::kCycleBudget;
   bool enable_requested = false;
@@ -78,8 +87,10 @@ void run_cycles(Loop& loop, Backend& backend, ReferenceFn&& reference, Clock& cl
     const std::int64_t woke = clock.now_ns();
     stats.wake_latency.add(woke - next);
 
+    const LoopState before = loop.state();
     const auto r = loop.cycle(reference(stats.cycles));
     ++stats.cycles;
+    const bool enabling = before == LoopState::kWaitingForEnable && r.state == LoopState::kRunning;
     if (options.auto_enable && !stats.enable_requested && loop.state() == LoopState::kWaitingForEnable) {
       loop.request_enable();  // acted on in the next cycle, after its sample is validated
       stats.enable_requested = true;
@@ -93,13 +104,23 @@ void run_cycles(Loop& loop, Backend& backend, ReferenceFn&& reference, Clock& cl
 
     const std::int64_t end = clock.now_ns();
     const std::int64_t busy = end - woke;
-    stats.total_cycle_ns += busy;
-    if (busy > stats.max_cycle_ns) stats.max_cycle_ns = busy;
+    if (enabling) {
+      stats.enable_cycle_ns = busy;
+    } else {
+      stats.total_cycle_ns += busy;
+      ++stats.timed_cycles;
+      if (busy > stats.max_cycle_ns) stats.max_cycle_ns = busy;
+    }
     if (stats.faulted && options.exit_on_fault) {
       stats.reason = StopReason::kFault;
       break;
     }
     next += options.period_ns;
+    if (enabling && end > next) {
+      next = end + options.period_ns;
+      stats.enable_restarted_schedule = true;
+      continue;
+    }
     if (end > next) {
       ++stats.overruns;
       // Deadlines that have already passed entirely are dropped (the next cycle runs at the

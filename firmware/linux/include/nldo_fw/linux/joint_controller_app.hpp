@@ -118,7 +118,9 @@ inline void print_summary(std::FILE* out, const char* backend_name, const Realti
                us(h.min_ns()), us(h.percentile_ns(0.5)), us(h.percentile_ns(0.99)), us(h.max_ns()), h.count(),
                h.overflow());
   std::fprintf(out, "cycle_time_us mean=%.1f max=%.1f\n",
-               s.cycles ? us(s.total_cycle_ns) / static_cast<double>(s.cycles) : 0.0, us(s.max_cycle_ns));
+               s.timed_cycles ? us(s.total_cycle_ns) / static_cast<double>(s.timed_cycles) : 0.0, us(s.max_cycle_ns));
+  std::fprintf(out, "enable_cycle_us %.1f restarted_schedule=%d\n", us(s.enable_cycle_ns),
+               s.enable_restarted_schedule ? 1 : 0);
   std::fprintf(out, "telemetry_rows %" PRIu64 "\n", rows);
   std::fprintf(out, "telemetry_dropped %u\n", static_cast<unsigned>(dropped));
   std::fprintf(out, "telemetry_write_errors %" PRIu64 "\n", write_errors);
