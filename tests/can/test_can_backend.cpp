@@ -639,6 +639,26 @@ TEST(CanBackendFaults, ErrorPassiveErrorFrame) {
   expect_reaction(f, CanFault::kErrorPassive);
 }
 
+// on_error_passive = "warn": counted, the cycle goes on with torque; bus-off still faults.
+TEST(CanBackendFaults, ErrorPassiveWithTheWarnPolicyIsCountedNotLatched) {
+  CanMasterConfig c = load("scara_classic_two_buses.json");
+  c.on_error_passive = ErrorPassivePolicy::kWarn;
+  Fixture f(c);
+  f.start();
+  Backend::State s;
+  f.cycle(s, torque_all(1, 1, 1, 1));
+  f.rig->master[0].inject_received(error_frame::make(error_frame::kController, error_frame::kCtrlTxPassive));
+  EXPECT_EQ(f.cycle(s, torque_all(1, 1, 1, 1)), HalStatus::kOk);
+  EXPECT_EQ(f.cycle(s, torque_all(1, 1, 1, 1)), HalStatus::kOk);
+  EXPECT_EQ(f.backend->can_counters().error_passive, 1u);
+  EXPECT_EQ(f.backend->fault(), CanFault::kNone);
+  EXPECT_TRUE(f.backend->enabled());
+  for (int d = 0; d < 4; ++d) EXPECT_NE(f.rig->drive[d].torque_permille, 0) << d;  // torque still applied
+  f.rig->master[0].inject_received(error_frame::make(error_frame::kBusOff));
+  EXPECT_EQ(f.cycle(s, torque_all(1, 1, 1, 1)), HalStatus::kBusError);
+  expect_reaction(f, CanFault::kBusOff);
+}
+
 TEST(CanBackendFaults, OtherErrorFramesAreCounted) {
   Fixture f(load("scara_classic_two_buses.json"));
   f.start();

@@ -295,6 +295,7 @@ TEST(CanConfigJson, ErrorsNameTheField) {
       {"\"bitrate\": 1000000}]", "\"bitrate\": 1000000}], \"timing\": {\"cycle\": \"early\"}", "timing.cycle: expected \"sync_after_write\" or"},
       {"\"bitrate\": 1000000}]", "\"bitrate\": 1000000}], \"timing\": {\"cycle\": \"sync_before_read\", \"tpdo_wait_us\": 1000}",
        "timing.tpdo_wait_us: with cycle sync_before_read it must be > 0 and below the period (1000 us), got 1000"},
+      {"\"bitrate\": 1000000}]", "\"bitrate\": 1000000}], \"on_error_passive\": \"ignore\"", "on_error_passive: expected \"fault\" or \"warn\""},
   };
   for (const BadCase& b : cases) {
     std::string text = base;
@@ -306,6 +307,12 @@ TEST(CanConfigJson, ErrorsNameTheField) {
     EXPECT_NE(std::string(e.text).find(b.message), std::string::npos) << "expected \"" << b.message << "\" in \"" << e.text << "\"";
   }
   EXPECT_NE(std::string(load_can_config("/nonexistent.json", c).text).find("cannot open"), std::string::npos);
+  ASSERT_TRUE(parse_can_config(base.c_str(), c).ok);
+  EXPECT_EQ(c.on_error_passive, ErrorPassivePolicy::kFault);  // the default
+  std::string warn = base;
+  warn.insert(1, "\"on_error_passive\": \"warn\", ");
+  ASSERT_TRUE(parse_can_config(warn.c_str(), c).ok) << c.drive_count;
+  EXPECT_EQ(c.on_error_passive, ErrorPassivePolicy::kWarn);
 }
 
 // cycle sync_before_read: SYNC + every TPDO + one EMCY in progress must fit tpdo_wait_us.

@@ -82,10 +82,17 @@ PdoMap parse_map(const json& j, const std::string& path) {
 
 void parse(const json& root, CanMasterConfig& c) {
   c = CanMasterConfig{};
-  check_keys(root, "config", {"description", "period_us", "max_bus_load", "interfaces", "drives", "pdo", "timing", "allowance", "reset_communication", "shared_rpdo"});
+  check_keys(root, "config", {"description", "period_us", "max_bus_load", "interfaces", "drives", "pdo", "timing", "allowance", "reset_communication", "shared_rpdo", "on_error_passive"});
   if (root.contains("period_us")) c.timing.period_us = static_cast<std::uint32_t>(get_int(root.at("period_us"), "period_us", 1, 100000000));
   opt_number(root, "max_bus_load", "config", c.max_bus_load);
   if (root.contains("reset_communication")) c.reset_communication = get_bool(root.at("reset_communication"), "reset_communication");
+  if (root.contains("on_error_passive")) {
+    const json& e = root.at("on_error_passive");
+    const std::string v = e.is_string() ? e.get<std::string>() : std::string();
+    if (v == "fault") c.on_error_passive = ErrorPassivePolicy::kFault;
+    else if (v == "warn") c.on_error_passive = ErrorPassivePolicy::kWarn;
+    else fail("on_error_passive", "expected \"fault\" or \"warn\"");
+  }
 
   if (!root.contains("interfaces")) fail("interfaces", "missing");
   const json& ifs = root.at("interfaces");

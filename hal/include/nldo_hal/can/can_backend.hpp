@@ -61,8 +61,9 @@
 //   | heartbeat older than the timeout        | kHeartbeatLost      | kDeviceFault   |
 //   | heartbeat not operational (reboot ...)  | kNmtStateLost       | kDeviceFault   |
 //   | error frame: bus-off                    | kBusOff             | kBusError      |
-//   | error frame: error passive              | kErrorPassive       | kBusError      |
+//   | error frame: error passive (*)          | kErrorPassive       | kBusError      |
 //   | frames not sent for M cycles (ENOBUFS)  | kTxFailure          | kBusError      |
+// (*) with the default on_error_passive = "fault"; "warn" only counts it (can_master_config.hpp).
 // Reaction, the same for all: the fault latches in the read() that detects it; from then on
 // every write() sends target torque 0 with controlword QUICK STOP to every drive, followed by
 // the SYNC that makes the drives act on it (so the reaction is on the bus within the cycle
@@ -731,8 +732,10 @@ class CanBackend {
       const std::uint8_t c = f.data[1];
       if (c & (error_frame::kCtrlRxPassive | error_frame::kCtrlTxPassive)) {
         ++can_.error_passive;
-        bus_clear_ = false;
-        latch(CanFault::kErrorPassive, -1, iface);
+        if (config_.on_error_passive == ErrorPassivePolicy::kFault) {
+          bus_clear_ = false;
+          latch(CanFault::kErrorPassive, -1, iface);
+        }
       }
       if (c & error_frame::kCtrlRxOverflow) ++can_.controller_rx_overflow;
     }

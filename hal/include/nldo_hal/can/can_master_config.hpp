@@ -174,6 +174,14 @@ struct CanTrafficAllowance {
   double emcy_per_s_per_drive = 10.0;
 };
 
+// What an error-passive report (a controller's error counter >= 128, SocketCAN error frame
+// CAN_ERR_CRTL_{RX,TX}_PASSIVE) does. The node still sends and receives, but a passive error
+// flag cannot destroy a frame and it waits 8 bit times after each of its transmissions, so the
+// bus is degrading. kFault (the default): latched like bus-off (quick stop). kWarn: counted
+// (CanCounters::error_passive) and the cycle goes on; bus-off, and the TPDO timeout if frames
+// stop arriving, still fault.
+enum class ErrorPassivePolicy : std::uint8_t { kFault = 0, kWarn = 1 };
+
 struct CanMasterConfig {
   int interface_count = 1;
   CanInterfaceConfig interfaces[kMaxInterfaces] = {};
@@ -184,6 +192,7 @@ struct CanMasterConfig {
   CanTrafficAllowance allowance{};
   double max_bus_load = 1.0;   // configure() refuses a worst-case cycle above this fraction of the period
   bool reset_communication = true;  // NMT reset communication at configure() (else: expect pre-operational)
+  ErrorPassivePolicy on_error_passive = ErrorPassivePolicy::kFault;
 };
 
 // ---- validation -----------------------------------------------------------------------------------
