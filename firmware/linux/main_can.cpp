@@ -51,6 +51,9 @@ struct CanReport {
                  c.unexpected_frames);
     std::fprintf(out, "can_errors error_frames=%u bus_off=%u error_passive=%u tx_failures=%u kernel_rx_dropped=%u\n",
                  c.error_frames, c.bus_off, c.error_passive, c.tx_failures, c.kernel_rx_dropped);
+    int passive_now = 0;
+    for (int i = 0; i < can::kMaxInterfaces; ++i) passive_now += backend.error_passive_now(i) ? 1 : 0;
+    std::fprintf(out, "can_error_passive interfaces_passive_now=%d recoveries=%u\n", passive_now, c.error_active_recoveries);
     std::fprintf(out, "can_limits torque_saturations=%u torque_limited=%u\n", c.torque_saturations, c.torque_limited);
     std::fprintf(out, "can_emcy %u\n", c.emcy);
     std::fprintf(out, "can_faults %u\n", faults);

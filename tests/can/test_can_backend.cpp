@@ -654,6 +654,12 @@ TEST(CanBackendFaults, ErrorPassiveWithTheWarnPolicyIsCountedNotLatched) {
   EXPECT_EQ(f.backend->fault(), CanFault::kNone);
   EXPECT_TRUE(f.backend->enabled());
   for (int d = 0; d < 4; ++d) EXPECT_NE(f.rig->drive[d].torque_permille, 0) << d;  // torque still applied
+  EXPECT_TRUE(f.backend->error_passive_now(0));
+  EXPECT_FALSE(f.backend->error_passive_now(1));
+  f.rig->master[0].inject_received(error_frame::make(error_frame::kController, error_frame::kCtrlActive));
+  EXPECT_EQ(f.cycle(s, torque_all(1, 1, 1, 1)), HalStatus::kOk);
+  EXPECT_FALSE(f.backend->error_passive_now(0));
+  EXPECT_EQ(f.backend->can_counters().error_active_recoveries, 1u);
   f.rig->master[0].inject_received(error_frame::make(error_frame::kBusOff));
   EXPECT_EQ(f.cycle(s, torque_all(1, 1, 1, 1)), HalStatus::kBusError);
   expect_reaction(f, CanFault::kBusOff);

@@ -144,6 +144,7 @@ struct CanCounters {
   std::uint32_t wrong_length = 0;         // known id, wrong DLC / malformed payload: ignored
   std::uint32_t unexpected_frames = 0;    // e.g. an SDO reply or RTR in the cycle: ignored
   std::uint32_t error_frames = 0, error_passive = 0, bus_off = 0, controller_rx_overflow = 0;
+  std::uint32_t error_active_recoveries = 0;  // error-passive -> error-active again (kCtrlActive)
   std::uint32_t rx_backlog = 0;           // read() hit its batch bound; the rest waits a cycle
   std::uint32_t kernel_rx_dropped = 0;    // transports with rx_dropped() (SocketCAN SO_RXQ_OVFL): sum
   std::uint32_t tx_failures = 0;          // cycles whose frames did not all go out
@@ -453,6 +454,9 @@ class CanBackend {
   CanFault fault() const { return fault_; }
   int fault_drive() const { return fault_drive_; }  // drive index of the latched fault, -1 for a bus
   int fault_interface() const { return fault_interface_; }
+  // Interface i's controller reported error passive and has not reported error active since
+  // (with on_error_passive = "warn" the cycle goes on in that state).
+  bool error_passive_now(int i) const { return i >= 0 && i < kMaxInterfaces && passive_now_[i]; }
   // The message of the last failed configure() / enable() / reset_fault().
   const char* error_text() const { return text_; }
   // The latched fault as text (not for the cycle: snprintf).
@@ -730,8 +734,13 @@ class CanBackend {
     }
     if (f.id & error_frame::kController) {
       const std::uint8_t c = f.data[1];
+      if ((c & error_frame::kCtrlActive) && passive_now_[iface]) {
+        passive_now_[iface] = false;
+        ++can_.error_active_recoveries;
+      }
       if (c & (error_frame::kCtrlRxPassive | error_frame::kCtrlTxPassive)) {
         ++can_.error_passive;
+        passive_now_[iface] = true;
         if (config_.on_error_passive == ErrorPassivePolicy::kFault) {
           bus_clear_ = false;
           latch(CanFault::kErrorPassive, -1, iface);
@@ -968,6 +977,7 @@ class CanBackend {
   CanFault fault_ = CanFault::kNone;
   int fault_drive_ = -1, fault_interface_ = -1;
   bool configured_ = false, enabled_ = false, bus_clear_ = true;
+  bool passive_now_[kMaxInterfaces] = {};
   std::uint32_t sample_counter_ = 0;
   std::uint32_t sdo_abort_ = 0;
   CanIoResult last_io_{};
