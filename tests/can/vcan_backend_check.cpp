@@ -237,7 +237,11 @@ void backend_run(const char* title, CanMasterConfig c, const char* if0, const ch
   if (summary_path != nullptr) {
     // What the drives saw, for the host-side decoder of the candump log.
     if (std::FILE* out = std::fopen(summary_path, "w")) {
-      std::fprintf(out, "syncs %u\ntpdos %u\nrpdos %u\ncycles %d\n", dt->drive[0].syncs, tpdos_sent, dt->drive[0].rpdos, cycles);
+      // SYNC and RPDO: the master's sends (its tx_frames count only cycle frames: they are reset
+      // at NMT start); drive 0's receive counts and its socket's kernel drops for the report
+      // (a drive thread lagging under emulation can overflow its socket: one RPDO seen lost so).
+      std::fprintf(out, "syncs %u\ntpdos %u\nrpdos %u\ncycles %d\nmaster_cycle_frames %u\ndrive0_rx_dropped %u\n", dt->drive[0].syncs,
+                   tpdos_sent, dt->drive[0].rpdos, cycles, cc.tx_frames, dt->drive[0].ep.rx_dropped());
       std::fclose(out);
     } else {
       check(false, "write the summary file");
@@ -305,12 +309,13 @@ void fault_run(CanMasterConfig c, const char* if0) {
 }  // namespace
 
 // Host side: decodes `candump -L` lines "(t) vcan0 080#" / "(t) vcan0 200##1<hex>" on its own
-// (no project code) and compares them with what the drives counted.
+// (no project code) and compares them with what the master and the drives sent and counted.
 int decode(const char* log_path, const char* summary_path) {
-  unsigned syncs = 0, tpdos = 0, rpdos = 0;
+  unsigned syncs = 0, tpdos = 0, rpdos = 0, master_cycle_frames = 0, drive0_dropped = 0;
   int cycles = 0;
   std::FILE* sf = std::fopen(summary_path, "r");
-  if (sf == nullptr || std::fscanf(sf, "syncs %u tpdos %u rpdos %u cycles %d", &syncs, &tpdos, &rpdos, &cycles) != 4) {
+  if (sf == nullptr || std::fscanf(sf, "syncs %u tpdos %u rpdos %u cycles %d master_cycle_frames %u drive0_rx_dropped %u", &syncs,
+                                   &tpdos, &rpdos, &cycles, &master_cycle_frames, &drive0_dropped) != 6) {
     std::printf("FAIL: cannot read %s\n", summary_path);
     return 1;
   }
@@ -367,12 +372,16 @@ int decode(const char* log_path, const char* summary_path) {
   std::fclose(lf);
   std::printf("candump: %u SYNC, %u shared RPDO, %u TPDO, %u NMT, %u/%u SDO request/response, %u heartbeats, %u other\n", n_sync, n_rpdo,
               n_tpdo, n_nmt, n_sdo_req, n_sdo_resp, n_hb, other);
-  std::printf("drives:  %u SYNC, %u RPDO, %u TPDO over %d cycles; torque of joint 0 changed %u times\n", syncs, rpdos, tpdos, cycles, torque_changes);
+  std::printf("master:  %u SYNC + RPDO frames sent; drive 0 received %u SYNC, %u RPDO (its socket dropped %u); drives sent %u TPDO over %d "
+              "cycles; torque of joint 0 changed %u times\n",
+              master_cycle_frames, syncs, rpdos, drive0_dropped, tpdos, cycles, torque_changes);
   // candump itself drops frames on the single emulated CPU (seen: 30-100 % of the cycle frames
   // logged, run to run), so the log is checked for what it holds, not for completeness; the
   // master's own counts (every TPDO the drives sent decoded) are the loss check.
-  std::printf("captured by candump: %.0f %% of the SYNCs\n", syncs ? 100.0 * n_sync / syncs : 0.0);
-  check(n_sync > 0 && n_sync <= syncs && n_tpdo <= tpdos && n_rpdo <= rpdos, "the log holds SYNC, RPDO and TPDO frames, never more than were sent");
+  std::printf("captured by candump: %.0f %% of the SYNC + RPDO frames sent\n",
+              master_cycle_frames ? 100.0 * (n_sync + n_rpdo) / master_cycle_frames : 0.0);
+  check(n_sync > 0 && n_rpdo > 0 && n_sync + n_rpdo <= master_cycle_frames && n_tpdo <= tpdos,
+        "the log holds SYNC, RPDO and TPDO frames, never more than were sent");
   check(bad_tpdo == 0, "every logged TPDO is a 12-byte FD frame with BRS");
   check(bad_rpdo == 0, "every logged shared RPDO is a 16-byte FD frame with BRS");
   check(n_nmt == 8, "NMT: reset communication + start for each of the 4 drives");
