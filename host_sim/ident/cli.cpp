@@ -154,8 +154,8 @@ int run_cli(int argc, const char* const* argv) {
       return kExitSimulationFailed;
     }
     const Simulation& s = simulated.value();
-    if (!write_log(o.simulate_path, s.log)) {
-      std::fprintf(stderr, "nldo_identify: cannot write %s\n", o.simulate_path.c_str());
+    if (const Status written = write_log(o.simulate_path, s.log); !written) {
+      std::fprintf(stderr, "nldo_identify: %s\n", written.error().message.c_str());
       return kExitWriteFailed;
     }
     if (!o.quiet)
@@ -181,8 +181,8 @@ int run_cli(int argc, const char* const* argv) {
     return e.code == IdentError::kBadOptions ? kExitBadOption : kExitBadLog;
   }
   const IdentResult& r = identified.value();
-  if (!write_robot_json(o.out_path, r, o.identify, JointLimits{}, source)) {
-    std::fprintf(stderr, "nldo_identify: cannot write %s\n", o.out_path.c_str());
+  if (const Status written = write_robot_json(o.out_path, r, o.identify, JointLimits{}, source); !written) {
+    std::fprintf(stderr, "nldo_identify: %s\n", written.error().message.c_str());
     return kExitWriteFailed;
   }
   if (!o.quiet) {

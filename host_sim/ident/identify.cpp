@@ -12,15 +12,15 @@
 
 namespace nldo::sim::ident {
 
-std::string validate(const IdentifyOptions& o) {
-  if (!(o.omega_rad_s > 0.0) || !std::isfinite(o.omega_rad_s)) return "omega must be finite and > 0";
-  if (!(o.lambda > 0.0) || !(o.lambda <= 1.0)) return "lambda must be in (0, 1]";
-  if (!(o.initial_covariance > 0.0) || !std::isfinite(o.initial_covariance)) return "initial covariance must be > 0";
-  if (!(o.smoothing_cutoff_hz > 0.0) || !std::isfinite(o.smoothing_cutoff_hz)) return "smoothing cut-off must be > 0";
+Status validate(const IdentifyOptions& o) {
+  if (!(o.omega_rad_s > 0.0) || !std::isfinite(o.omega_rad_s)) return ToolError{"omega must be finite and > 0"};
+  if (!(o.lambda > 0.0) || !(o.lambda <= 1.0)) return ToolError{"lambda must be in (0, 1]"};
+  if (!(o.initial_covariance > 0.0) || !std::isfinite(o.initial_covariance)) return ToolError{"initial covariance must be > 0"};
+  if (!(o.smoothing_cutoff_hz > 0.0) || !std::isfinite(o.smoothing_cutoff_hz)) return ToolError{"smoothing cut-off must be > 0"};
   if (!(o.skip_s >= 0.0) || !(o.min_duration_s > 0.0) || !(o.time_step_tolerance > 0.0) ||
       !(o.max_condition > 1.0) || !(o.confidence > 0.0))
-    return "skip, minimum duration, time-step tolerance, condition limit and confidence must be positive";
-  return "";
+    return ToolError{"skip, minimum duration, time-step tolerance, condition limit and confidence must be positive"};
+  return {};
 }
 
 namespace {
@@ -52,8 +52,7 @@ Result<IdentResult, IdentFailure> identify_n(const Log& log, const IdentifyOptio
   auto fail = [&res](IdentError e, const std::string& msg) {
     return IdentFailure{e, msg, res.condition};
   };
-  const std::string bad = validate(o);
-  if (!bad.empty()) return fail(IdentError::kBadOptions, bad);
+  if (const Status valid = validate(o); !valid) return fail(IdentError::kBadOptions, valid.error().message);
   const std::vector<LogRow>& rows = log.rows;
   const std::size_t n = rows.size();
   if (n < 3) return fail(IdentError::kTooShort, "the log has " + std::to_string(n) + " rows");
@@ -234,10 +233,10 @@ Result<IdentResult, IdentFailure> identify(const Log& log, const IdentifyOptions
                             : identify_n<kAlphaCount>(log, o);
 }
 
-bool write_robot_json(const std::string& path, const IdentResult& r, const IdentifyOptions& o, const JointLimits& lim,
-                      const std::string& source) {
+Status write_robot_json(const std::string& path, const IdentResult& r, const IdentifyOptions& o, const JointLimits& lim,
+                        const std::string& source) {
   std::FILE* f = std::fopen(path.c_str(), "w");
-  if (!f) return false;
+  if (!f) return ToolError{path + ": cannot open for writing"};
   const model::PhantomParams geo = model::phantom_table5_central();
   std::fprintf(f, "{\n  \"name\": \"phantom_identified\",\n  \"model\": \"phantom\",\n  \"angle_unit\": \"rad\",\n");
   std::fprintf(f, "  \"comment\": \"%s\",\n",
@@ -278,7 +277,8 @@ bool write_robot_json(const std::string& path, const IdentResult& r, const Ident
     json::vector(f, r.friction_halfwidth, kFrictionColumns);
   }
   std::fprintf(f, "\n  }\n}\n");
-  return std::fclose(f) == 0;
+  if (std::fclose(f) != 0) return ToolError{path + ": write failed"};
+  return {};
 }
 
 }  // namespace nldo::sim::ident

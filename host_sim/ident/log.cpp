@@ -78,13 +78,14 @@ Result<Log> read_log(const std::string& path) {
   return parse_log(ss.str(), path);
 }
 
-bool write_log(const std::string& path, const Log& log) {
+Status write_log(const std::string& path, const Log& log) {
   std::FILE* f = std::fopen(path.c_str(), "w");
-  if (!f) return false;
+  if (!f) return ToolError{path + ": cannot open for writing"};
   std::fprintf(f, "t_s,q1_rad,q3_rad,tau1_nm,tau3_nm\n");
   for (const LogRow& r : log.rows)
     std::fprintf(f, "%.17g,%.17g,%.17g,%.17g,%.17g\n", r.t_s, r.q1_rad, r.q3_rad, r.tau1_nm, r.tau3_nm);
-  return std::fclose(f) == 0;
+  if (std::fclose(f) != 0) return ToolError{path + ": write failed"};
+  return {};
 }
 
 }  // namespace nldo::sim::ident

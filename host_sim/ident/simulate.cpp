@@ -7,22 +7,21 @@
 
 namespace nldo::sim::ident {
 
-std::string validate(const SimulationOptions& o) {
-  if (!(o.duration_s > 0.0) || !(o.duration_s <= 3600.0)) return "duration must be in (0, 3600] s";
-  if (!(o.period_s > 0.0) || !(o.period_s <= 0.01)) return "period must be in (0, 0.01] s";
-  if (o.substeps < 1 || o.substeps > 1000) return "substeps must be in [1, 1000]";
-  if (!(o.noise_rad >= 0.0) || !std::isfinite(o.noise_rad)) return "noise must be finite and >= 0";
-  if (!(o.counts_per_rev >= 0.0) || !std::isfinite(o.counts_per_rev)) return "counts per revolution must be >= 0";
-  if (!(o.kp > 0.0) || !(o.kd > 0.0)) return "gains must be > 0";
-  if (!(o.velocity_filter_hz > 0.0) || !(o.velocity_filter_hz < 0.5 / o.period_s)) return "velocity filter must be in (0, Nyquist) Hz";
+Status validate(const SimulationOptions& o) {
+  if (!(o.duration_s > 0.0) || !(o.duration_s <= 3600.0)) return ToolError{"duration must be in (0, 3600] s"};
+  if (!(o.period_s > 0.0) || !(o.period_s <= 0.01)) return ToolError{"period must be in (0, 0.01] s"};
+  if (o.substeps < 1 || o.substeps > 1000) return ToolError{"substeps must be in [1, 1000]"};
+  if (!(o.noise_rad >= 0.0) || !std::isfinite(o.noise_rad)) return ToolError{"noise must be finite and >= 0"};
+  if (!(o.counts_per_rev >= 0.0) || !std::isfinite(o.counts_per_rev)) return ToolError{"counts per revolution must be >= 0"};
+  if (!(o.kp > 0.0) || !(o.kd > 0.0)) return ToolError{"gains must be > 0"};
+  if (!(o.velocity_filter_hz > 0.0) || !(o.velocity_filter_hz < 0.5 / o.period_s)) return ToolError{"velocity filter must be in (0, Nyquist) Hz"};
   return o.excitation.validate(o.limits);
 }
 
 Result<Simulation> simulate_log(const SimulationOptions& o) {
   using Model = model::Phantom<double>;
   using V2 = Model::Vector;
-  const std::string invalid = validate(o);
-  if (!invalid.empty()) return ToolError{invalid};
+  if (Status valid = validate(o); !valid) return valid.error();
   Simulation res;
   const Model plant_model(o.plant), ctl_model(o.controller);
   Model::Data cd{};

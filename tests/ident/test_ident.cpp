@@ -160,7 +160,7 @@ TEST(IdentLeastSquares, RejectsNonFiniteRowsAndKeepsTheState) {
 TEST(IdentExcitation, DefaultDesignIsInsideTheLimits) {
   const JointLimits lim{};
   const Excitation e = default_excitation(lim);
-  EXPECT_EQ(e.validate(lim), "");
+  EXPECT_TRUE(e.validate(lim).ok());
   for (int j = 0; j < 2; ++j) {
     EXPECT_NEAR(e.velocity_bound(j), 0.9 * lim.velocity_max[j], 1e-12);
     double qmin = 1e9, qmax = -1e9, vmax = 0;
@@ -176,10 +176,14 @@ TEST(IdentExcitation, DefaultDesignIsInsideTheLimits) {
   }
   Excitation bad = e;
   bad.frequency_hz[1][3] = 1.5;
-  EXPECT_NE(bad.validate(lim), "");
+  const Status too_fast = bad.validate(lim);
+  ASSERT_FALSE(too_fast.ok());
+  EXPECT_NE(too_fast.error().message.find("joint 3"), std::string::npos) << too_fast.error().message;
   bad = e;
   bad.amplitude[0][0] *= 2.0;  // velocity bound 1.44 rad/s
-  EXPECT_NE(bad.validate(lim), "");
+  const Status too_large = bad.validate(lim);
+  ASSERT_FALSE(too_large.ok());
+  EXPECT_NE(too_large.error().message.find("joint 1"), std::string::npos) << too_large.error().message;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -188,7 +192,7 @@ TEST(IdentLog, RoundTripsBitExactly) {
   Log log;
   for (int k = 0; k < 50; ++k) log.rows.push_back(LogRow{k * 1e-3, std::sin(0.1 * k) / 3.0, 0.7 + 1e-17 * k, -1.0 / (k + 3.0), 1e-300 * k});
   const std::string p = temp_path("roundtrip.csv");
-  ASSERT_TRUE(write_log(p, log));
+  ASSERT_TRUE(write_log(p, log).ok());
   const Result<Log> r = read_log(p);
   ASSERT_TRUE(r.ok()) << r.error().message;
   ASSERT_EQ(r.value().rows.size(), log.rows.size());
@@ -200,6 +204,17 @@ TEST(IdentLog, RoundTripsBitExactly) {
     EXPECT_EQ(r.value().rows[k].tau3_nm, log.rows[k].tau3_nm);
   }
   std::remove(p.c_str());
+}
+
+// A file that cannot be written is an error naming the path, for the log and the robot file.
+TEST(IdentLog, UnwritablePathIsAnErrorNamingIt) {
+  const std::string p = temp_path("no_such_dir/log.csv");
+  const Status log_written = write_log(p, Log{});
+  ASSERT_FALSE(log_written.ok());
+  EXPECT_NE(log_written.error().message.find(p), std::string::npos) << log_written.error().message;
+  const Status robot_written = write_robot_json(p, IdentResult{}, IdentifyOptions{});
+  ASSERT_FALSE(robot_written.ok());
+  EXPECT_NE(robot_written.error().message.find(p), std::string::npos) << robot_written.error().message;
 }
 
 Result<CliOptions> parse(std::vector<const char*> args) {
@@ -478,7 +493,7 @@ TEST(IdentCli, ExitCodes) {
   EXPECT_EQ(run_exe("--lambda 2 --log x.csv --out y.json"), kExitBadOption);
   EXPECT_EQ(run_exe("--log " + temp_path("missing.csv") + " --out " + temp_path("o.json")), kExitBadLog);
   const std::string still = temp_path("still.csv");
-  ASSERT_TRUE(write_log(still, synthetic_log(12.0, 1e-3, false)));
+  ASSERT_TRUE(write_log(still, synthetic_log(12.0, 1e-3, false)).ok());
   EXPECT_EQ(run_exe("--log " + still + " --out " + temp_path("o.json")), kExitIllConditioned);
   std::remove(still.c_str());
   const std::string bad = temp_path("bad.csv");

@@ -31,7 +31,7 @@ TEST(IdentDesignLoader, WrittenRobotFileLoadsInTheDesignTool) {
   r.period_s = 1e-3;
   r.rows_used = 59000;
   const std::string path = std::string(std::getenv("TMPDIR") ? std::getenv("TMPDIR") : "/tmp") + "/nldo_ident_design.json";
-  ASSERT_TRUE(nldo::sim::ident::write_robot_json(path, r, nldo::sim::ident::IdentifyOptions{}, {}, "a \"quoted\" test"));
+  ASSERT_TRUE(nldo::sim::ident::write_robot_json(path, r, nldo::sim::ident::IdentifyOptions{}, {}, "a \"quoted\" test").ok());
 
   const nldo_design::Robot robot = nldo_design::load_robot(path).value();
   EXPECT_EQ(robot.kind, nldo_design::RobotKind::kPhantom);

@@ -18,6 +18,7 @@
 #include <string>
 
 #include "nldo_sim/ident/filters.hpp"
+#include "nldo_sim/result.hpp"
 
 namespace nldo::sim::ident {
 
@@ -65,18 +66,18 @@ struct Excitation {
     return b;
   }
 
-  // "" if every frequency is in [0.2, 1] Hz and the bounds above fit inside the limits.
-  std::string validate(const JointLimits& lim) const {
+  // Success if every frequency is in [0.2, 1] Hz and the bounds above fit inside the limits.
+  Status validate(const JointLimits& lim) const {
     for (int j = 0; j < 2; ++j) {
       const char* name = j == 0 ? "joint 1" : "joint 3";
       for (int k = 0; k < kSines; ++k)
         if (!(frequency_hz[j][k] >= 0.2 - 1e-12 && frequency_hz[j][k] <= 1.0 + 1e-12))
-          return std::string(name) + ": excitation frequencies must be in [0.2, 1] Hz (Appendix B)";
+          return ToolError{std::string(name) + ": excitation frequencies must be in [0.2, 1] Hz (Appendix B)"};
       if (!(offset[j] - position_bound(j) >= lim.position_min[j]) || !(offset[j] + position_bound(j) <= lim.position_max[j]))
-        return std::string(name) + ": excitation leaves the position limits";
-      if (!(velocity_bound(j) <= lim.velocity_max[j])) return std::string(name) + ": excitation exceeds the velocity limit";
+        return ToolError{std::string(name) + ": excitation leaves the position limits"};
+      if (!(velocity_bound(j) <= lim.velocity_max[j])) return ToolError{std::string(name) + ": excitation exceeds the velocity limit"};
     }
-    return "";
+    return {};
   }
 };
 

@@ -94,14 +94,14 @@ struct IdentResult {
   std::uint64_t rls_rejected_rows = 0;
 };
 
-std::string validate(const IdentifyOptions& o);
+Status validate(const IdentifyOptions& o);
 
 Result<IdentResult, IdentFailure> identify(const Log& log, const IdentifyOptions& o);
 
 // The robot file of the design tool (host_sim/design/robots/phantom.json schema): "model":
 // "phantom", "alpha" (RLS), "alpha_halfwidth", l1, l2, limits, plus an "identification" block
 // the design tool ignores (method, filter, condition number, residuals, batch estimate).
-bool write_robot_json(const std::string& path, const IdentResult& r, const IdentifyOptions& o,
-                      const JointLimits& lim = JointLimits{}, const std::string& source = "");
+Status write_robot_json(const std::string& path, const IdentResult& r, const IdentifyOptions& o,
+                        const JointLimits& lim = JointLimits{}, const std::string& source = "");
 
 }  // namespace nldo::sim::ident

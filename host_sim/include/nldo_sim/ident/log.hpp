@@ -26,6 +26,6 @@ struct Log {
 Result<Log> parse_log(const std::string& text, const std::string& origin);
 Result<Log> read_log(const std::string& path);
 // %.17g: the file round-trips bit-exactly.
-bool write_log(const std::string& path, const Log& log);
+Status write_log(const std::string& path, const Log& log);
 
 }  // namespace nldo::sim::ident

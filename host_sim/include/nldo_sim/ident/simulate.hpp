@@ -58,7 +58,7 @@ struct Simulation {
   double q_min[2] = {1e300, 1e300}, q_max[2] = {-1e300, -1e300};
 };
 
-std::string validate(const SimulationOptions& o);
+Status validate(const SimulationOptions& o);
 
 // The simulated log, or an error for bad options or a plant state that diverged.
 Result<Simulation> simulate_log(const SimulationOptions& o);
