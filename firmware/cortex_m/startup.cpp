@@ -18,6 +18,7 @@
 #include <cstdint>
 
 #include "board.hpp"
+#include "systick_time.hpp"
 
 extern "C" {
 // Linker-script symbols.
@@ -205,8 +206,8 @@ std::uint32_t nldo_fw_ticks() {
     const bool pending_after = (icsr() & kIcsrPendStSet) != 0u;
     const std::uint32_t after = g_systick_interrupts;
     if (before != after || pending_before != pending_after) continue;
-    const std::uint32_t wraps = after + (pending_after ? 1u : 0u);
-    return wraps * (g_systick_reload + 1u) + (g_systick_reload - value);
+    const std::uint32_t reloads = after + (pending_after ? 1u : 0u);
+    return nldo::fw::cortex_m::systick_ticks(reloads, g_systick_reload, value);
   }
 }
 

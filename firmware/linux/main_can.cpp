@@ -8,6 +8,7 @@
 // Exit status: the application's (cli_options.hpp); here 6 when an interface cannot be opened
 // (missing, no SocketCAN in the kernel, no CAN FD) or the drives do not answer at configure.
 #include <cerrno>
+#include <cinttypes>
 #include <cstdio>
 #include <cstring>
 #include <memory>
@@ -40,23 +41,23 @@ struct CanReport {
   }
   void summary(std::FILE* out) const {
     const can::CanCounters& c = backend.can_counters();
-    std::uint32_t faults = 0;
-    for (std::uint32_t n : c.faults_by_code) faults += n;
-    std::fprintf(out, "can_frames rx=%u tx=%u\n", c.rx_frames, c.tx_frames);
-    std::fprintf(out, "can_tpdos %u\n", c.tpdos);
-    std::fprintf(out, "can_complete_samples %u\n", c.complete_samples);
-    std::fprintf(out, "can_missed_tpdo_cycles %u\n", c.missed_tpdo_cycles);
-    std::fprintf(out, "can_heartbeats %u stale=%u\n", c.heartbeats, c.stale_heartbeats);
-    std::fprintf(out, "can_ignored unknown_ids=%u wrong_length=%u unexpected=%u\n", c.unknown_ids, c.wrong_length,
+    nldo::EventCount faults = 0;
+    for (const nldo::EventCount n : c.faults_by_code) faults += n;
+    std::fprintf(out, "can_frames rx=%" PRIu64 " tx=%" PRIu64 "\n", c.rx_frames, c.tx_frames);
+    std::fprintf(out, "can_tpdos %" PRIu64 "\n", c.tpdos);
+    std::fprintf(out, "can_complete_samples %" PRIu64 "\n", c.complete_samples);
+    std::fprintf(out, "can_missed_tpdo_cycles %" PRIu64 "\n", c.missed_tpdo_cycles);
+    std::fprintf(out, "can_heartbeats %" PRIu64 " stale=%" PRIu64 "\n", c.heartbeats, c.stale_heartbeats);
+    std::fprintf(out, "can_ignored unknown_ids=%" PRIu64 " wrong_length=%" PRIu64 " unexpected=%" PRIu64 "\n", c.unknown_ids, c.wrong_length,
                  c.unexpected_frames);
-    std::fprintf(out, "can_errors error_frames=%u bus_off=%u error_passive=%u tx_failures=%u kernel_rx_dropped=%u\n",
+    std::fprintf(out, "can_errors error_frames=%" PRIu64 " bus_off=%" PRIu64 " error_passive=%" PRIu64 " tx_failures=%" PRIu64 " kernel_rx_dropped=%" PRIu64 "\n",
                  c.error_frames, c.bus_off, c.error_passive, c.tx_failures, c.kernel_rx_dropped);
     int passive_now = 0;
     for (int i = 0; i < can::kMaxInterfaces; ++i) passive_now += backend.error_passive_now(i) ? 1 : 0;
-    std::fprintf(out, "can_error_passive interfaces_passive_now=%d recoveries=%u\n", passive_now, c.error_active_recoveries);
-    std::fprintf(out, "can_limits torque_saturations=%u torque_limited=%u\n", c.torque_saturations, c.torque_limited);
-    std::fprintf(out, "can_emcy %u\n", c.emcy);
-    std::fprintf(out, "can_faults %u\n", faults);
+    std::fprintf(out, "can_error_passive interfaces_passive_now=%d recoveries=%" PRIu64 "\n", passive_now, c.error_active_recoveries);
+    std::fprintf(out, "can_limits torque_saturations=%" PRIu64 " torque_limited=%" PRIu64 "\n", c.torque_saturations, c.torque_limited);
+    std::fprintf(out, "can_emcy %" PRIu64 "\n", c.emcy);
+    std::fprintf(out, "can_faults %" PRIu64 "\n", faults);
     std::fprintf(out, "can_fault %s\n", can::to_string(backend.fault()));
   }
 };

@@ -6,6 +6,7 @@
 //
 // Exit status: the application's (cli_options.hpp); here 6 when there is no FireWire port or
 // no Omni on it (the message names the cause, e.g. libraw1394 finding 0 ports).
+#include <cinttypes>
 #include <cstdio>
 #include <cstring>
 #include <memory>
@@ -48,9 +49,9 @@ struct OmniReport {
   }
   void summary(std::FILE* out) const {
     const omni::OmniCounters& c = backend.omni_counters();
-    std::fprintf(out, "omni_packets %u lost=%u repeated=%u\n", c.packets, c.lost_packets, c.repeated_packets);
-    std::fprintf(out, "omni_dac_saturations %u\n", c.dac_saturations);
-    std::fprintf(out, "omni_transmit_errors %u\n", c.transmit_errors);
+    std::fprintf(out, "omni_packets %" PRIu64 " lost=%" PRIu64 " repeated=%" PRIu64 "\n", c.packets, c.lost_packets, c.repeated_packets);
+    std::fprintf(out, "omni_dac_saturations %" PRIu64 "\n", c.dac_saturations);
+    std::fprintf(out, "omni_transmit_errors %" PRIu64 "\n", c.transmit_errors);
     std::fprintf(out, "omni_fault %s\n", omni::to_string(backend.fault()));
   }
 };

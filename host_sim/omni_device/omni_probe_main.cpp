@@ -5,6 +5,7 @@
 //
 //   nldo_omni_probe [--port P] [--packets N] [--calibration FILE] [--no-20010]
 // Exit status: 0 ok, 2 bad option or calibration file, 3 configure failed, 4 streaming failed.
+#include <cinttypes>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -76,7 +77,7 @@ int main(int argc, char** argv) {
   const double seconds = static_cast<double>(t1 - t0) * 1e-6;
   std::printf("%ld packets; device counter advanced %u in %.3f s: %.1f packets/s\n", ok, c1 - c0, seconds,
               seconds > 0.0 ? static_cast<double>(c1 - c0) / seconds : 0.0);
-  std::printf("lost %u, repeated %u, malformed %u\n", omni.omni_counters().lost_packets,
+  std::printf("lost %" PRIu64 ", repeated %" PRIu64 ", malformed %" PRIu64 "\n", omni.omni_counters().lost_packets,
               omni.omni_counters().repeated_packets, omni.counters().malformed);
   std::printf("theta (rad) %.4f %.4f %.4f  %s\n", in.theta_rad[0], in.theta_rad[1], in.theta_rad[2],
               omni.homed() ? "(homed)" : "(NOT homed: dock the stylus)");

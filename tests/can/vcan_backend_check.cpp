@@ -10,6 +10,7 @@
 #include <time.h>
 
 #include <atomic>
+#include <cinttypes>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -240,10 +241,10 @@ void backend_run(const char* title, CanMasterConfig c, const char* if0, const ch
   for (const Drive& d : dt->drive) tpdos_sent += d.tpdos_sent;
   std::printf("  %.3f s for %d cycles (%.1f us average period); reads ok %d, all-stale timeouts %d, other %d, stale joint-samples %d\n",
               seconds, cycles, 1e6 * seconds / cycles, ok, timeouts, other, stale);
-  std::printf("  master: tx %u, rx %u frames (%.0f frames/s); TPDOs sent by the drives %u, decoded %u; unknown %u, wrong length %u, "
-              "kernel rx drops %u, fault %s\n",
-              cc.tx_frames, cc.rx_frames, (cc.tx_frames + cc.rx_frames) / seconds, tpdos_sent, cc.tpdos, cc.unknown_ids, cc.wrong_length,
-              cc.kernel_rx_dropped, to_string(b->fault()));
+  std::printf("  master: tx %" PRIu64 ", rx %" PRIu64 " frames (%.0f frames/s); TPDOs sent by the drives %u, decoded %" PRIu64
+              "; unknown %" PRIu64 ", wrong length %" PRIu64 ", kernel rx drops %" PRIu64 ", fault %s\n",
+              cc.tx_frames, cc.rx_frames, static_cast<double>(cc.tx_frames + cc.rx_frames) / seconds, tpdos_sent, cc.tpdos,
+              cc.unknown_ids, cc.wrong_length, cc.kernel_rx_dropped, to_string(b->fault()));
   check(other == 0 && b->fault() == CanFault::kNone, "no fault over the run");
   check(cc.tpdos == tpdos_sent, "no TPDO lost: every TPDO the drives sent was decoded");
   if (summary_path != nullptr) {
@@ -252,8 +253,8 @@ void backend_run(const char* title, CanMasterConfig c, const char* if0, const ch
       // SYNC and RPDO: the master's sends (its tx_frames count only cycle frames: they are reset
       // at NMT start); drive 0's receive counts and its socket's kernel drops for the report
       // (a drive thread lagging under emulation can overflow its socket: one RPDO seen lost so).
-      std::fprintf(out, "syncs %u\ntpdos %u\nrpdos %u\ncycles %d\nmaster_cycle_frames %u\ndrive0_rx_dropped %u\n", dt->drive[0].syncs,
-                   tpdos_sent, dt->drive[0].rpdos, cycles, cc.tx_frames, dt->drive[0].ep.rx_dropped());
+      std::fprintf(out, "syncs %u\ntpdos %u\nrpdos %u\ncycles %d\nmaster_cycle_frames %" PRIu64 "\ndrive0_rx_dropped %u\n",
+                   dt->drive[0].syncs, tpdos_sent, dt->drive[0].rpdos, cycles, cc.tx_frames, dt->drive[0].ep.rx_dropped());
       std::fclose(out);
     } else {
       check(false, "write the summary file");

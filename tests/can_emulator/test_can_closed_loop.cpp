@@ -14,6 +14,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cinttypes>
 #include <cstdio>
 #include <cstring>
 #include <memory>
@@ -155,8 +156,10 @@ TEST(CanClosedLoop, ScaraPickAndPlaceOverCanFdMatchesTheInProcessSimulation) {
 
   std::printf("CAN FD closed loop: %ld cycles in %.3f s simulated (configure %.1f ms, enable handshake included)\n", can.cycles,
               run_s, static_cast<double>(configured_at_us) * 1e-3);
-  std::printf("  frames on the bus %u = %.0f frames/s; TPDOs %u, complete samples %u, missed %u, wrong length %u, unknown %u\n",
-              frames, frames / run_s, cc.tpdos, cc.complete_samples, cc.missed_tpdo_cycles, cc.wrong_length, cc.unknown_ids);
+  std::printf("  frames on the bus %u = %.0f frames/s; TPDOs %" PRIu64 ", complete samples %" PRIu64 ", missed %" PRIu64
+              ", wrong length %" PRIu64 ", unknown %" PRIu64 "\n",
+              frames, static_cast<double>(frames) / run_s, cc.tpdos, cc.complete_samples, cc.missed_tpdo_cycles, cc.wrong_length,
+              cc.unknown_ids);
   for (int i = 0; i < 4; ++i)
     std::printf("  joint %d RMS: CAN %.6e  delayed SimBackend %.6e  SimBackend %.6e  (max |u| %.3g)\n", i + 1, can.rms(i),
                 ref.rms(i), plain.rms(i), can.max_abs_u(i));

@@ -36,6 +36,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <cinttypes>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -261,7 +262,7 @@ int run_vm(const char* iface, const std::string& outdir, long period_us, double 
       backend->format_fault(buf, sizeof buf);
       char more[200];
       const fw::LoopCounters& lcn = loop->counters();
-      std::snprintf(more, sizeof more, " (cycle %ld, read %s, missing %u, stale %u, held %u, t = %.1f ms after configure)", cycle,
+      std::snprintf(more, sizeof more, " (cycle %ld, read %s, missing %" PRIu64 ", stale %" PRIu64 ", held %" PRIu64 ", t = %.1f ms after configure)", cycle,
                     hal::to_string(c.read_status), lcn.missing_samples, lcn.stale_samples, lcn.held_cycles,
                     static_cast<double>(now - t_configured) * 1e-3);
       why = std::string(fw::to_string(c.error)) + ": " + buf + more;
@@ -339,7 +340,7 @@ int run_vm(const char* iface, const std::string& outdir, long period_us, double 
               "%ld stall(s) over 1 s left out (%.0f us)\n",
               k, held, run_s, avg_period_us, late_wakeups, max_late_us,
               rebased, rebased_lag_us);
-  std::printf("  master rx %u tx %u, TPDOs %u, missed %u; emulator TPDOs %u; RMS %.4e %.4e %.4e %.4e\n", cc.rx_frames, cc.tx_frames,
+  std::printf("  master rx %" PRIu64 " tx %" PRIu64 ", TPDOs %" PRIu64 ", missed %" PRIu64 "; emulator TPDOs %u; RMS %.4e %.4e %.4e %.4e\n", cc.rx_frames, cc.tx_frames,
               cc.tpdos, cc.missed_tpdo_cycles, tpdos, rms(0), rms(1), rms(2), rms(3));
   std::printf("  CPU per cycle: controller thread %.0f us (%.0f sys), drive thread %.0f us (%.0f sys; poll %.0f, plant %.0f), %.2f polls per cycle\n",
               cpu_us(main_ru) / kd, sys_us(main_ru) / kd, cpu_us(drive_ru) / kd, sys_us(drive_ru) / kd, static_cast<double>(poll_us) / kd,

@@ -389,6 +389,62 @@ TEST(ControlLoopTelemetry, RingCountsDroppedRecords) {
   EXPECT_EQ(rig->loop.telemetry().dropped(), 24u);
 }
 
+// Wrap-around. The ring's indices and its pushed()/dropped() are modular 32-bit: started
+// 5 records before 2^32, the ring keeps its order, size and drop count across the wrap.
+TEST(ControlLoopWrapAround, TelemetryRingIsSeamlessAcrossItsIndexWrap) {
+  const std::uint32_t start = UINT32_MAX - 4u;
+  auto ring = std::make_unique<fw::TelemetryRing<std::uint32_t, 8>>(start, start);
+  std::uint32_t next_in = 0, next_out = 0;
+  for (int round = 0; round < 4; ++round) {  // 4 x (fill 8, drop 2, drain 8): indices cross 2^32
+    for (int i = 0; i < 8; ++i) ASSERT_TRUE(ring->push(next_in++));
+    EXPECT_EQ(ring->size(), 8u);
+    EXPECT_FALSE(ring->push(999u));
+    EXPECT_FALSE(ring->push(999u));
+    std::uint32_t v = 0;
+    for (int i = 0; i < 8; ++i) {
+      ASSERT_TRUE(ring->pop(v));
+      EXPECT_EQ(v, next_out++);
+    }
+    EXPECT_FALSE(ring->pop(v));
+    EXPECT_EQ(ring->size(), 0u);
+  }
+  EXPECT_EQ(ring->pushed() - start, 32u);  // modular: the difference of two readings
+  EXPECT_EQ(ring->dropped() - start, 8u);
+  EXPECT_LT(ring->pushed(), start);        // teeth: the count did wrap
+}
+
+// The loop compares sample counters for equality only, and the sim backend's clock is 64-bit:
+// a run whose 32-bit sample counter wraps and whose sample index passes 2^32 (where a 32-bit
+// index would send the timestamps back to 0, a kMalformedSample) gives the same torques, bit
+// for bit, as the same run from power-on, with no sample judged stale.
+TEST(ControlLoopWrapAround, SampleCounterAndClockWrapChangeNothing) {
+  hal::SimBackendConfig near_wrap;
+  near_wrap.first_sample_index = (std::uint64_t{1} << 32) - 150u;
+  near_wrap.first_sample_counter = UINT32_MAX - 99u;
+  auto from_zero = std::make_unique<Rig>();
+  auto across = std::make_unique<Rig>(near_wrap);
+  from_zero->start();
+  across->start();
+  for (int k = 0; k < 300; ++k) {
+    const auto a = from_zero->cycle();
+    const auto b = across->cycle();
+    ASSERT_EQ(b.state, LoopState::kRunning) << "k = " << k << ": " << fw::to_string(b.error);
+    ASSERT_FALSE(b.held);
+    for (int i = 0; i < 4; ++i) ASSERT_TRUE(same_bits(a.torque(i), b.torque(i))) << "k = " << k;
+    from_zero->drain();
+    across->drain();
+  }
+  EXPECT_LT(across->loop.last_sample().sample_counter, 300u);          // the counter wrapped
+  EXPECT_GT(across->backend.sample_index(), std::uint64_t{1} << 32);   // the index passed 2^32
+  EXPECT_EQ(across->loop.counters().stale_samples, 0u);
+  EXPECT_EQ(across->loop.counters().faults, 0u);
+  EXPECT_EQ(across->loop.counters().running_cycles, 300u);
+}
+
+// Every LoopCounters and HalCounters field is an EventCount (64-bit): none wraps in 10 years.
+static_assert(sizeof(fw::LoopCounters) == sizeof(EventCount) * (12 + code_count<LoopError>()));
+static_assert(sizeof(hal::HalCounters) == sizeof(EventCount) * 9);
+
 TEST(ControlLoopAllocation, CountingHookSeesAnAllocation) {
   g_allocations = 0;
   g_counting = true;

@@ -16,6 +16,7 @@
 #include "nldo/nldo.hpp"
 
 #include <cmath>
+#include <cstring>
 #include <vector>
 
 #include "nldo_fw/control_loop.hpp"
@@ -122,10 +123,11 @@ po::OmniCalibration calibration(const SimOmniConfig& d) {
   return c;
 }
 
-OmniRun run_through_omni(const ph::PhantomOptions& o, int velocity_window) {
+OmniRun run_through_omni(const ph::PhantomOptions& o, int velocity_window, std::uint32_t first_packet_counter = 0) {
   OmniRun out;
   StudyPlant plant(o);
-  const SimOmniConfig d = device_config();
+  SimOmniConfig d = device_config();
+  d.first_packet_counter = first_packet_counter;
   Transport transport(plant, d);
   po::OmniBackendConfig bc;
   bc.period_s = o.period_s;
@@ -195,6 +197,26 @@ ph::PhantomOptions study_options(double duration_s) {
   o.duration_s = duration_s;
   o.keep_log = false;
   return o;
+}
+
+// The device's packet counter is a free-running 32-bit count (49.7 days at 1 kHz). The backend
+// takes modular differences of it, so a run whose counter crosses 2^32 (it starts 300 packets
+// before) is the same run, bit for bit, with no packet counted lost and no fault.
+TEST(OmniClosedLoop, PacketCounterWrapChangesNothing) {
+  const ph::PhantomOptions o = study_options(0.6);
+  const OmniRun from_zero = run_through_omni(o, 1);
+  const OmniRun across_wrap = run_through_omni(o, 1, UINT32_MAX - 299u);
+  ASSERT_EQ(from_zero.final_state, fw::LoopState::kRunning);
+  ASSERT_EQ(across_wrap.final_state, fw::LoopState::kRunning) << fw::to_string(across_wrap.error);
+  EXPECT_GT(across_wrap.omni.packets, 300u);  // the wrap was crossed
+  EXPECT_EQ(across_wrap.omni.lost_packets, 0u);
+  EXPECT_EQ(across_wrap.hal.faults, 0u);
+  EXPECT_EQ(across_wrap.running_cycles, from_zero.running_cycles);
+  ASSERT_EQ(across_wrap.acc.torque.size(), from_zero.acc.torque.size());
+  std::size_t differing = 0;
+  for (std::size_t i = 0; i < from_zero.acc.torque.size(); ++i)
+    if (std::memcmp(&across_wrap.acc.torque[i], &from_zero.acc.torque[i], sizeof(double)) != 0) ++differing;
+  EXPECT_EQ(differing, 0u);
 }
 
 // One 20 s run of the study's NLDO case (Y = 0.02 I) through the device, velocity_window = 1.

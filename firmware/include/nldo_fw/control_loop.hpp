@@ -59,6 +59,7 @@
 
 #include "nldo/control/computed_torque.hpp"
 #include "nldo/core/error.hpp"
+#include "nldo/core/event_count.hpp"
 #include "nldo/core/input_bounds.hpp"
 #include "nldo/core/status.hpp"
 #include "nldo/observer/disturbance_observer.hpp"
@@ -134,20 +135,20 @@ constexpr const char* to_string(LoopError e) {
 }
 
 struct LoopCounters {
-  std::uint32_t cycles = 0;           // cycle() calls
-  std::uint32_t running_cycles = 0;   // cycles that stepped the controller
-  std::uint32_t held_cycles = 0;      // running cycles that re-wrote the last torque
-  std::uint32_t stale_samples = 0;    // samples judged stale (counter, bit or kStaleData)
-  std::uint32_t missing_samples = 0;  // read() returned kTimeout
-  std::uint32_t fault_cycles = 0;     // cycles spent in kFault
-  std::uint32_t faults = 0;           // entries into kFault
-  std::uint32_t faults_by_code[code_count<LoopError>()] = {};
-  std::uint32_t enable_requests = 0;
-  std::uint32_t enable_rejected = 0;  // refused with kFaultLatched
-  std::uint32_t fault_resets = 0;     // successful
-  std::uint32_t fault_reset_failures = 0;
-  std::uint32_t config_rejected = 0;
-  std::uint32_t fault_count(LoopError e) const { return faults_by_code[static_cast<int>(e)]; }
+  EventCount cycles = 0;           // cycle() calls
+  EventCount running_cycles = 0;   // cycles that stepped the controller
+  EventCount held_cycles = 0;      // running cycles that re-wrote the last torque
+  EventCount stale_samples = 0;    // samples judged stale (counter, bit or kStaleData)
+  EventCount missing_samples = 0;  // read() returned kTimeout
+  EventCount fault_cycles = 0;     // cycles spent in kFault
+  EventCount faults = 0;           // entries into kFault
+  EventCount faults_by_code[code_count<LoopError>()] = {};
+  EventCount enable_requests = 0;
+  EventCount enable_rejected = 0;  // refused with kFaultLatched
+  EventCount fault_resets = 0;     // successful
+  EventCount fault_reset_failures = 0;
+  EventCount config_rejected = 0;
+  EventCount fault_count(LoopError e) const { return faults_by_code[static_cast<int>(e)]; }
 };
 
 template <class Scalar, int N>
@@ -164,7 +165,7 @@ struct CycleResult {
 
 template <class Scalar, int N>
 struct TelemetryRecord {
-  std::uint32_t cycle = 0;
+  EventCount cycle = 0;              // LoopCounters::cycles before this cycle
   std::uint64_t time_us = 0;         // backend now_us() after the read
   std::uint32_t sample_counter = 0;  // of the sample used
   LoopState state = LoopState::kBoot;
@@ -180,7 +181,10 @@ struct TelemetryRecord {
 
 // Single-producer (the control cycle) single-consumer ring. Free-running 32-bit indices; the
 // producer owns head_ and dropped_, the consumer owns tail_. 32-bit atomics are lock-free on
-// x86-64, AArch64 and Cortex-M3 and up.
+// x86-64, AArch64 and Cortex-M3 and up (64-bit ones are not on the M3). The indices, pushed()
+// and dropped() are modular: they wrap at 2^32 (49.7 days of 1 kHz records), which the
+// index arithmetic (head - tail, masked slots) is correct across since the capacity divides
+// 2^32; a reader of pushed() or dropped() takes the unsigned difference of two readings.
 template <class T, std::size_t Capacity>
 class TelemetryRing {
   static_assert(Capacity >= 2 && (Capacity & (Capacity - 1)) == 0, "capacity must be a power of two");
@@ -188,6 +192,11 @@ class TelemetryRing {
 
  public:
   static constexpr std::size_t kCapacity = Capacity;
+
+  // Empty, with both indices at first_index and pushed() = dropped() = first_count (0 from
+  // power-on; wrap-around tests start them just before 2^32).
+  explicit TelemetryRing(std::uint32_t first_index = 0, std::uint32_t first_count = 0) noexcept
+      : head_(first_index), tail_(first_index), dropped_(first_count), pushed_(first_count) {}
 
   // Producer. False (and counted) when full: the record is dropped, the ring is unchanged.
   bool push(const T& record) noexcept {

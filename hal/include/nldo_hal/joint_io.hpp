@@ -9,6 +9,7 @@
 #include <cstdint>
 
 #include "nldo/core/error.hpp"
+#include "nldo/core/event_count.hpp"
 #include "nldo/core/types.hpp"
 
 namespace nldo::hal {
@@ -81,17 +82,18 @@ constexpr const char* to_string(HalStatus s) {
   return "unknown";
 }
 
-// Per-backend counters, monotonically increasing (wrap at 2^32), reset only by configure().
+// Per-backend counters, monotonically increasing (64-bit: they do not wrap), reset only by
+// configure().
 struct HalCounters {
-  std::uint32_t reads = 0;          // read() calls
-  std::uint32_t read_errors = 0;    // read() calls that returned != kOk
-  std::uint32_t writes = 0;         // write() calls
-  std::uint32_t write_errors = 0;   // write() calls that returned != kOk
-  std::uint32_t stale_samples = 0;  // samples delivered that the backend knows are old
-  std::uint32_t lost_samples = 0;   // samples that never arrived (timeouts, lost packets)
-  std::uint32_t malformed = 0;      // frames/commands rejected by validation
-  std::uint32_t faults = 0;         // device faults observed (rising edges)
-  std::uint32_t bus_errors = 0;     // bus-level failures
+  EventCount reads = 0;          // read() calls
+  EventCount read_errors = 0;    // read() calls that returned != kOk
+  EventCount writes = 0;         // write() calls
+  EventCount write_errors = 0;   // write() calls that returned != kOk
+  EventCount stale_samples = 0;  // samples delivered that the backend knows are old
+  EventCount lost_samples = 0;   // samples that never arrived (timeouts, lost packets)
+  EventCount malformed = 0;      // frames/commands rejected by validation
+  EventCount faults = 0;         // device faults observed (rising edges)
+  EventCount bus_errors = 0;     // bus-level failures
 };
 
 }  // namespace nldo::hal

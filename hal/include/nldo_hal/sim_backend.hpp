@@ -47,7 +47,7 @@ enum class SimFault : std::uint8_t { kNanSample, kStaleSample, kMissingSample, k
 
 struct SimInjection {
   SimFault kind = SimFault::kMissingSample;
-  std::uint32_t first_sample = 0;  // sample index k of the first affected read()
+  std::uint64_t first_sample = 0;  // sample index k of the first affected read()
   std::uint32_t count = 1;         // consecutive samples affected
   int joint = 0;                   // the joint (kNanSample, kDeviceFault)
 };
@@ -61,6 +61,12 @@ struct ExactMeasurement {
 struct SimBackendConfig {
   double period_s = 1e-3;  // sample period; must be a whole number of microseconds
   bool homed = true;       // false: every sample carries kJointNotHomed
+  // Where the clock (sample index k, timestamp k x period) and the 32-bit sample counter start:
+  // 0 for a run from power-on. Wrap-around tests start them just before a wrap. The index is
+  // 64-bit (no wrap); the counter is modular, as on a real bus, and the loop compares it for
+  // equality only.
+  std::uint64_t first_sample_index = 0;
+  std::uint32_t first_sample_counter = 0;
 };
 
 template <class Plant, class ScalarT = double, class Measurement = ExactMeasurement>
@@ -91,9 +97,9 @@ class SimBackend {
       return HalStatus::kInvalidConfig;
     period_us_ = static_cast<std::uint64_t>(std::llround(us));
     counters_ = HalCounters{};
-    sample_index_ = 0;
+    sample_index_ = config_.first_sample_index;
     sampled_once_ = false;
-    counter_ = 0;
+    counter_ = config_.first_sample_counter;
     held_.setZero();
     enabled_ = false;
     device_fault_ = false;
@@ -129,7 +135,7 @@ class SimBackend {
     }
     sampled_once_ = true;
     ++counters_.reads;
-    const std::uint32_t k = sample_index_;
+    const std::uint64_t k = sample_index_;
     const SimInjection* dev = active(SimFault::kDeviceFault, k);
     if (dev != nullptr && !device_fault_) {
       device_fault_ = true;
@@ -163,7 +169,7 @@ class SimBackend {
     s.qd = qd.template cast<Scalar>();
     const std::uint8_t bits = static_cast<std::uint8_t>(config_.homed ? kJointValid : (kJointValid | kJointNotHomed));
     for (int i = 0; i < kDof; ++i) s.status[i] = bits;
-    s.timestamp_us = static_cast<std::uint64_t>(k) * period_us_;
+    s.timestamp_us = k * period_us_;
     s.sample_counter = ++counter_;
     if (const SimInjection* nan = active(SimFault::kNanSample, k)) {
       if constexpr (std::numeric_limits<Scalar>::has_quiet_NaN) {
@@ -198,19 +204,19 @@ class SimBackend {
     return HalStatus::kOk;
   }
 
-  std::uint64_t now_us() const noexcept { return static_cast<std::uint64_t>(sample_index_) * period_us_; }
+  std::uint64_t now_us() const noexcept { return sample_index_ * period_us_; }
   const HalCounters& counters() const { return counters_; }
 
   // For tests: the torque the plant is integrating now (after masks, enable and faults).
   const PlantVector& applied_torque() const { return held_; }
   bool enabled() const { return enabled_; }
   bool configured() const { return configured_; }
-  std::uint32_t sample_index() const { return sample_index_; }
+  std::uint64_t sample_index() const { return sample_index_; }
   Measurement& measurement() { return measure_; }
   const Plant& plant() const { return plant_; }
 
  private:
-  const SimInjection* active(SimFault kind, std::uint32_t k) const noexcept {
+  const SimInjection* active(SimFault kind, std::uint64_t k) const noexcept {
     for (int i = 0; i < n_injections_; ++i) {
       const SimInjection& j = injections_[i];
       if (j.kind == kind && k >= j.first_sample && k - j.first_sample < j.count) return &j;
@@ -229,7 +235,7 @@ class SimBackend {
   HalCounters counters_{};
   SimInjection injections_[kMaxInjections] = {};
   int n_injections_ = 0;
-  std::uint32_t sample_index_ = 0;
+  std::uint64_t sample_index_ = 0;
   bool sampled_once_ = false;
   std::uint32_t counter_ = 0;
   State last_{};

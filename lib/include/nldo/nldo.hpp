@@ -10,6 +10,7 @@
 #include "nldo/control/torque_limiter.hpp"
 #include "nldo/core/constants.hpp"
 #include "nldo/core/error.hpp"
+#include "nldo/core/event_count.hpp"
 #include "nldo/core/inertia_solver.hpp"
 #include "nldo/core/input_bounds.hpp"
 #include "nldo/core/ldlt.hpp"

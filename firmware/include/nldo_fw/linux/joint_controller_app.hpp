@@ -109,8 +109,8 @@ inline void print_summary(std::FILE* out, const char* backend_name, const Realti
                rt.memory_locked ? 1 : 0, lock_note);
   std::fprintf(out, "stop_reason %s\n", to_string(s.reason));
   std::fprintf(out, "cycles %" PRIu64 "\n", s.cycles);
-  std::fprintf(out, "running_cycles %u\n", static_cast<unsigned>(lc.running_cycles));
-  std::fprintf(out, "held_cycles %u\n", static_cast<unsigned>(lc.held_cycles));
+  std::fprintf(out, "running_cycles %" PRIu64 "\n", lc.running_cycles);
+  std::fprintf(out, "held_cycles %" PRIu64 "\n", lc.held_cycles);
   std::fprintf(out, "overruns %" PRIu64 "\n", s.overruns);
   std::fprintf(out, "skipped_periods %" PRIu64 "\n", s.skipped_periods);
   const auto& h = s.wake_latency;
@@ -124,7 +124,7 @@ inline void print_summary(std::FILE* out, const char* backend_name, const Realti
   std::fprintf(out, "telemetry_rows %" PRIu64 "\n", rows);
   std::fprintf(out, "telemetry_dropped %u\n", static_cast<unsigned>(dropped));
   std::fprintf(out, "telemetry_write_errors %" PRIu64 "\n", write_errors);
-  std::fprintf(out, "faults %u\n", static_cast<unsigned>(lc.faults));
+  std::fprintf(out, "faults %" PRIu64 "\n", lc.faults);
   std::fprintf(out, "final_state %s\n", to_string(s.final_state));
   std::fprintf(out, "shutdown zero_torque_write=%s disable=%s\n", hal::to_string(s.shutdown_write),
                hal::to_string(s.shutdown_disable));

@@ -13,6 +13,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <cinttypes>
 #include <cstdio>
 #include <string>
 #include <thread>
@@ -82,8 +83,8 @@ class TelemetryWriter {
   }
 
   void write_row(const Record& r) {
-    int rc = std::fprintf(file_, "%u,%llu,%u,%s,%s,%s,%s,%d", static_cast<unsigned>(r.cycle),
-                          static_cast<unsigned long long>(r.time_us), static_cast<unsigned>(r.sample_counter),
+    int rc = std::fprintf(file_, "%" PRIu64 ",%" PRIu64 ",%u,%s,%s,%s,%s,%d", r.cycle,
+                          r.time_us, static_cast<unsigned>(r.sample_counter),
                           to_string(r.state), short_error(r.error), hal::to_string(r.read_status),
                           nldo::to_string(r.step_error), r.held ? 1 : 0);
     for (const auto* v : {&r.q, &r.qd, &r.tau_hat, &r.torque})
@@ -99,12 +100,12 @@ class TelemetryWriter {
   void report_transition(const Record& r) {
     if (have_last_ && r.state == last_state_) return;
     if (r.state == LoopState::kFault)
-      std::fprintf(stderr, "telemetry: cycle %u: %s -> fault: %s%s%s\n", static_cast<unsigned>(r.cycle),
+      std::fprintf(stderr, "telemetry: cycle %" PRIu64 ": %s -> fault: %s%s%s\n", r.cycle,
                    have_last_ ? to_string(last_state_) : "start", to_string(r.error),
                    r.step_error != StepError::kNone ? ", step error: " : "",
                    r.step_error != StepError::kNone ? nldo::to_string(r.step_error) : "");
     else
-      std::fprintf(stderr, "telemetry: cycle %u: %s -> %s\n", static_cast<unsigned>(r.cycle),
+      std::fprintf(stderr, "telemetry: cycle %" PRIu64 ": %s -> %s\n", r.cycle,
                    have_last_ ? to_string(last_state_) : "start", to_string(r.state));
     last_state_ = r.state;
     have_last_ = true;

@@ -48,6 +48,7 @@
 
 #include "nldo/core/constants.hpp"
 #include "nldo/core/error.hpp"
+#include "nldo/core/event_count.hpp"
 #include "nldo/core/scalar.hpp"
 #include "nldo_hal/hal.hpp"
 #include "nldo_hal/joint_io.hpp"
@@ -142,13 +143,13 @@ struct OmniInputs {
 };
 
 struct OmniCounters {
-  std::uint32_t packets = 0;            // packets received and accepted
-  std::uint32_t lost_packets = 0;       // counter gaps
-  std::uint32_t repeated_packets = 0;   // identical to the previous packet
-  std::uint32_t dac_saturations = 0;    // DAC values limited to +-2047 counts
-  std::uint32_t transmit_errors = 0;
-  std::uint32_t restarts = 0;           // start sequences run by reset_fault()
-  std::uint32_t faults_by_kind[code_count<OmniFault>()] = {};
+  EventCount packets = 0;            // packets received and accepted
+  EventCount lost_packets = 0;       // counter gaps
+  EventCount repeated_packets = 0;   // identical to the previous packet
+  EventCount dac_saturations = 0;    // DAC values limited to +-2047 counts
+  EventCount transmit_errors = 0;
+  EventCount restarts = 0;           // start sequences run by reset_fault()
+  EventCount faults_by_kind[code_count<OmniFault>()] = {};
 };
 
 template <class Transport, class ScalarT = double, int N = 3>

@@ -50,7 +50,7 @@ enum class SimOmniFault : std::uint8_t {
 
 struct SimOmniInjection {
   SimOmniFault kind = SimOmniFault::kDrop;
-  std::uint32_t first_period = 0;  // device period of the first affected packet (0 = the first configure)
+  std::uint64_t first_period = 0;  // device period of the first affected packet (0 = the first configure)
   std::uint32_t count = 1;
   std::uint32_t length = 20;       // kBadLength
   int motor = 0;                   // kEncoderGlitch
@@ -76,12 +76,15 @@ struct SimOmniConfig {
   std::uint32_t docked_packets = 1;            // packets of periods < this report docked (status bit2 = 0)
   std::uint16_t pot_a[3] = {0x8000, 0x4000, 0xC000};
   std::size_t log_capacity = 1u << 16;
+  // The packet counter's value at power-on. It is a free-running 32-bit count on the wire that
+  // wraps after 49.7 days at 1 kHz; wrap-around tests start it just before 2^32.
+  std::uint32_t first_packet_counter = 0;
 };
 
 struct SimOmniLogEntry {
   enum Kind : std::uint8_t { kOpen, kClose, kRead, kWrite, kAllocate, kFree, kIsoStart, kIsoStop, kTransmit };
   Kind kind = kOpen;
-  std::uint32_t period = 0;  // device period when it happened
+  std::uint64_t period = 0;  // device period when it happened
   std::uint64_t addr = 0;    // kRead/kWrite address; kAllocate/kFree channel
   std::uint8_t bytes[16] = {};
   std::uint32_t len = 0;
@@ -97,7 +100,7 @@ class SimOmniTransport {
   static constexpr int kQueue = 4;
   static constexpr double kRadPerCount = kTwoPi / static_cast<double>(proto::kCountsPerRevolution);
 
-  SimOmniTransport(Plant& plant, const SimOmniConfig& config) : plant_(plant), c_(config) {
+  SimOmniTransport(Plant& plant, const SimOmniConfig& config) : plant_(plant), c_(config), counter_(config.first_packet_counter) {
     log_.reserve(c_.log_capacity);
     period_us_ = static_cast<std::uint64_t>(std::llround(c_.period_s * 1e6));
   }
@@ -239,7 +242,7 @@ class SimOmniTransport {
     reset_pending_ = false;
     return r;
   }
-  std::uint64_t now_us() const noexcept { return static_cast<std::uint64_t>(period_) * period_us_; }
+  std::uint64_t now_us() const noexcept { return period_ * period_us_; }
 
   // ---- observation (tests) ----
   const std::vector<SimOmniLogEntry>& log_entries() const { return log_; }
@@ -254,7 +257,7 @@ class SimOmniTransport {
   std::uint32_t rejected_tx() const { return rejected_tx_; }
   const Vector& held_torque() const { return held_; }
   double lock_torque_nm() const { return lock_torque_nm_; }
-  std::uint32_t period() const { return period_; }
+  std::uint64_t period() const { return period_; }
   std::uint32_t counter() const { return counter_; }
   // The raw counts the device reports for joint angles theta (for tests).
   void encoder_counts(const double (&theta)[3], int (&counts)[3]) const {
@@ -293,7 +296,7 @@ class SimOmniTransport {
     return OmniIo::kOk;
   }
 
-  const SimOmniInjection* active(SimOmniFault kind, std::uint32_t p) const noexcept {
+  const SimOmniInjection* active(SimOmniFault kind, std::uint64_t p) const noexcept {
     for (int i = 0; i < n_injections_; ++i) {
       const SimOmniInjection& j = injections_[i];
       if (j.kind == kind && p >= j.first_period && p - j.first_period < j.count) return &j;
@@ -337,7 +340,7 @@ class SimOmniTransport {
 
   // Builds the packet of the current plant state and queues it (or drops/garbles it).
   void emit() noexcept {
-    const std::uint32_t k = period_;
+    const std::uint64_t k = period_;
     const auto q = plant_.state().q;
     double theta[3];
     if constexpr (kDof == 2) {
@@ -402,7 +405,8 @@ class SimOmniTransport {
   std::uint8_t reg_1000_ = 0, reg_1001_ = 0;
   bool reg_20010_written_ = false;
   int host_rx_channel_ = -1, host_tx_channel_ = -1;
-  std::uint32_t period_ = 0, counter_ = 0;
+  std::uint64_t period_ = 0;  // device periods since power-on: the clock, 64-bit (no wrap)
+  std::uint32_t counter_ = 0;  // the packet counter on the wire: modular, as on the device
   Slot queue_[kQueue] = {};
   int q_tail_ = 0, queued_ = 0;
   std::uint8_t last_bytes_[proto::kRxPacketBytes] = {};
