@@ -17,7 +17,7 @@
 #include "nldo/model/puma560.hpp"
 #include "nldo/observer/special_cases.hpp"
 #include "nldo_hal/sim/pick_and_place.hpp"
-#include "nldo_hal/sim/rigid_plant.hpp"
+#include "nldo_sim/puma_plant.hpp"
 
 namespace {
 
@@ -31,33 +31,10 @@ constexpr double kManoeuvre = 3.0;
 constexpr int kCertifiedF = 20;  // checked below against the certificate (margin 2, 3^6 boxes)
 using QChain = nldo::fixed::Q<kCertifiedF>;
 
-// The plant: the arm with drives and a 2 kg payload 0.1 m beyond the flange on link 6's axis
-// (a point mass: mass, COM and inertia of link 6 combined by the parallel-axis theorem).
-model::ChainDescription<6> plant_description() {
-  model::ChainDescription<6> d = model::puma560_with_drives_description();
-  model::LinkDescription& l = d.links[5];
-  const double mp = 2.0, zp = 0.1;
-  const double m = l.mass + mp;
-  const double zc = (l.mass * l.com.z + mp * zp) / m;  // combined COM on the z axis
-  const double d_link = l.com.z - zc, d_pay = zp - zc;
-  l.inertia.xx += l.mass * d_link * d_link + mp * d_pay * d_pay;
-  l.inertia.yy += l.mass * d_link * d_link + mp * d_pay * d_pay;
-  l.com.z = zc;
-  l.mass = m;
-  return d;
-}
-
-// Joint friction: viscous plus a smooth Coulomb term (tanh over 0.01 rad/s), of the size
-// reported for the PUMA's joints (a few N.m on the large joints, under 1 N.m on the wrist).
-Vec6 friction(const Vec6& qd) {
-  const double coulomb[6] = {4.0, 5.0, 3.0, 0.8, 0.8, 0.8};
-  const double viscous[6] = {2.5, 3.0, 2.0, 0.4, 0.4, 0.4};
-  Vec6 f;
-  for (int i = 0; i < 6; ++i) f(i) = -(viscous[i] * qd(i) + coulomb[i] * std::tanh(qd(i) / 0.01));
-  return f;
-}
-
-Vec6 target() { return (Vec6() << 1.2, -0.8, 1.0, 1.5, 1.0, 2.0).finished(); }
+// The plant (the arm with drives, a 2 kg payload 0.1 m beyond the flange, viscous + smooth
+// Coulomb joint friction), the lumped disturbance and the manoeuvre's target are the PUMA
+// study's (nldo_sim/puma_plant.hpp).
+namespace puma = nldo::sim::puma;
 
 struct LoopResult {
   Vec6 rms_position = Vec6::Zero();     // RMS(q_ref - q)
@@ -86,17 +63,14 @@ LoopResult run_loop() {
   cfg.observer.y = nldo::observer::scalar_gain<6>(23.2);
   EXPECT_EQ(ctl.configure(cfg), nldo::observer::ConfigError::kNone);
 
-  const model::SerialChain<6, double> true_arm(plant_description());
-  const model::SerialChain<6, double> nominal(model::puma560_with_drives_description());
-  typename model::SerialChain<6, double>::Data nominal_data;
-  model::DynamicsTerms<double, 6> nominal_terms;
-  nldo::sim::RigidPlant<model::SerialChain<6, double>> plant(true_arm);
+  puma::PumaPlant plant(puma::Payload{}, puma::JointFriction{}, 10);
+  puma::LumpedDisturbance lumped_disturbance;
   LoopResult r;
   if constexpr (!std::is_floating_point_v<Scalar>) nldo::fixed::reset_counters();
   int n = 0;
   for (int k = 0; k * kDt <= kDuration; ++k) {
     const auto s = plant.state();
-    const auto ref = nldo::sim::pick_and_place<6>(target(), kManoeuvre, k * kDt);
+    const auto ref = nldo::sim::pick_and_place<6>(puma::manoeuvre_target(), kManoeuvre, k * kDt);
     nldo::control::Reference<Scalar, 6> rs;
     rs.q = ref.q.cast<Scalar>();
     rs.qd = ref.qd.cast<Scalar>();
@@ -106,9 +80,7 @@ LoopResult run_loop() {
     const Vec6 u = out.torque_command.template cast<double>();
     // The lumped disturbance the observer estimates, M^ qdd + N^ - u with the controller's
     // nominal model and the plant's true acceleration at this sample.
-    const Vec6 qdd = plant.acceleration(s.q, s.qd, u + friction(s.qd));
-    model::compute_terms(nominal, nominal_data, s.q, s.qd, nominal_terms);
-    const Vec6 tau_d = nominal_terms.mass * qdd + nominal_terms.nonlinear - u;
+    const Vec6 tau_d = lumped_disturbance(plant, s.q, s.qd, u);
     const Vec6 e = ref.q - s.q, ed = tau_d - out.tau_hat.template cast<double>();
     r.rms_position += e.cwiseProduct(e);
     r.rms_disturbance += ed.cwiseProduct(ed);
@@ -119,7 +91,7 @@ LoopResult run_loop() {
         digest_add(r.digest, out.torque_command(i).raw());
         digest_add(r.digest, out.tau_hat(i).raw());
       }
-    plant.advance(u, kDt, 10, [](double, const Vec6&, const Vec6& qd) { return friction(qd); });
+    plant.advance(u, kDt);
   }
   r.rms_position = (r.rms_position / n).cwiseSqrt();
   r.rms_disturbance = (r.rms_disturbance / n).cwiseSqrt();
