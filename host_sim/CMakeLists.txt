@@ -5,9 +5,9 @@
 # The studies as static libraries: one runner (nldo_sim/study_runner.hpp, a template included
 # only by the studies' sources) with the outputs and options every study shares
 # (nldo_sim_study), and each study's cases, options and command line, compiled once for the
-# scalars it uses (nldo_sim_scara, nldo_sim_phantom). A study's program links only its own, so
-# the main job (the SCARA study) builds no PHANToM code. nldo::sim is all of them. Public
-# headers hold declarations and the types tests need.
+# scalars it uses (nldo_sim_scara, nldo_sim_phantom; nldo_sim_puma in puma_study.cmake). A
+# study's program links only its own, so the main job (the SCARA study) builds no PHANToM code.
+# nldo::sim is all of them. Public headers hold declarations and the types tests need.
 add_library(nldo_sim_study STATIC
   src/study_io.cpp
   src/study_cli.cpp

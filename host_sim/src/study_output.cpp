@@ -41,7 +41,9 @@ void write_outcome_json(std::FILE* f, const RunRecord<N>& r, const char* indent)
 
 template bool write_log_csv<2>(const std::string&, const std::vector<SampleRow<2>>&, const int (&)[2]);
 template bool write_log_csv<4>(const std::string&, const std::vector<SampleRow<4>>&, const int (&)[4]);
+template bool write_log_csv<6>(const std::string&, const std::vector<SampleRow<6>>&, const int (&)[6]);
 template void write_outcome_json<2>(std::FILE*, const RunRecord<2>&, const char*);
 template void write_outcome_json<4>(std::FILE*, const RunRecord<4>&, const char*);
+template void write_outcome_json<6>(std::FILE*, const RunRecord<6>&, const char*);
 
 }  // namespace nldo::sim::study

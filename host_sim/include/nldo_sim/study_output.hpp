@@ -16,6 +16,7 @@ template <int N>
 bool write_log_csv(const std::string& path, const std::vector<SampleRow<N>>& log, const int (&joint_numbers)[N]);
 extern template bool write_log_csv<2>(const std::string&, const std::vector<SampleRow<2>>&, const int (&)[2]);
 extern template bool write_log_csv<4>(const std::string&, const std::vector<SampleRow<4>>&, const int (&)[4]);
+extern template bool write_log_csv<6>(const std::string&, const std::vector<SampleRow<6>>&, const int (&)[6]);
 
 // "stable", "diverged_at_s", "message", "rms_position_error", "rms_disturbance_error" (null for
 // a run that diverged), one per line after `indent`; the caller writes the separator after.
@@ -23,5 +24,6 @@ template <int N>
 void write_outcome_json(std::FILE* f, const RunRecord<N>& r, const char* indent);
 extern template void write_outcome_json<2>(std::FILE*, const RunRecord<2>&, const char*);
 extern template void write_outcome_json<4>(std::FILE*, const RunRecord<4>&, const char*);
+extern template void write_outcome_json<6>(std::FILE*, const RunRecord<6>&, const char*);
 
 }  // namespace nldo::sim::study
