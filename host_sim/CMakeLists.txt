@@ -5,9 +5,9 @@
 # The studies as static libraries: one runner (nldo_sim/study_runner.hpp, a template included
 # only by the studies' sources) with the outputs and options every study shares
 # (nldo_sim_study), and each study's cases, options and command line, compiled once for the
-# scalars it uses (nldo_sim_scara, nldo_sim_phantom). A study's program links only its own, so
-# the main job (the SCARA study) builds no PHANToM code. nldo::sim is all of them. Public
-# headers hold declarations and the types tests need.
+# scalars it uses (nldo_sim_scara, nldo_sim_phantom; nldo_sim_puma in puma_study.cmake). A
+# study's program links only its own, so the main job (the SCARA study) builds no PHANToM code.
+# nldo::sim is all of them. Public headers hold declarations and the types tests need.
 add_library(nldo_sim_study STATIC
   src/study_io.cpp
   src/study_cli.cpp
@@ -31,7 +31,7 @@ target_link_libraries(nldo_scara_study PRIVATE nldo_sim_scara nldo::nldo nldo_bu
 # The design tool and the identification need host libraries (CSDP, LAPACK) that a cross
 # sysroot lacks: a cross build (e.g. the aarch64 board) skips them.
 set(nldo_host_only_fragments design_tool identification)
-foreach(fragment phantom_study design_tool can_emulator omni_device identification)
+foreach(fragment phantom_study puma_study design_tool can_emulator omni_device identification)
   if(fragment STREQUAL "can_emulator" AND NOT NLDO_BUILD_CAN)
     continue()
   elseif(CMAKE_CROSSCOMPILING AND fragment IN_LIST nldo_host_only_fragments)
