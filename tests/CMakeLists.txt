@@ -53,10 +53,10 @@ if(TARGET nldo_can)
   endforeach()
 endif()
 
-# One folder per source folder: fixed, model, observer, control (lib/include/nldo/), can, omni
+# One folder per source folder: fixed, model, observer, contact, control (lib/include/nldo/), can, omni
 # (hal/), sim, phantom, design, ident, can_emulator (host_sim/), firmware (firmware/: the
 # control loop and the Linux application), cross (firmware/cortex_m and the core on Cortex-M);
 # lint, packaging and vcan check the tree, the install and the VM runner.
-foreach(dir lint fixed model observer control sim phantom design packaging cross vcan can can_emulator omni ident firmware)
+foreach(dir lint fixed model observer contact control sim phantom design packaging cross vcan can can_emulator omni ident firmware)
   add_subdirectory(${dir})
 endforeach()

@@ -18,6 +18,7 @@
 #include "nldo/core/trig.hpp"
 #include "nldo/core/types.hpp"
 #include "nldo/fixed/q.hpp"
+#include "nldo/model/chain_jacobian.hpp"
 #include "nldo/model/constant_inertia.hpp"
 #include "nldo/model/dynamics_terms.hpp"
 #include "nldo/model/phantom.hpp"

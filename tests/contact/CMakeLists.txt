@@ -1,0 +1,15 @@
+# Contact estimation and collision detection (lib/include/nldo/contact/, model/chain_jacobian.hpp).
+include(${PROJECT_SOURCE_DIR}/tests/model/kdl_reference.cmake)
+
+# KDL's Jacobian, forward kinematics and ChainExternalWrenchEstimator behind plain arrays,
+# compiled without EIGEN_NO_MALLOC (KDL allocates); the tests keep it.
+add_library(nldo_kdl_contact_reference STATIC kdl_contact_reference.cpp)
+target_include_directories(nldo_kdl_contact_reference PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
+                           PRIVATE ${PROJECT_SOURCE_DIR}/tests/model)
+target_link_libraries(nldo_kdl_contact_reference PUBLIC nldo_kdl_reference
+                      PRIVATE nldo_warnings nldo_sanitizers)
+
+# Against KDL: the Jacobian (and finite differences of forward kinematics).
+nldo_add_gtest(nldo_contact_kdl_tests
+  SOURCES test_chain_jacobian.cpp
+  LIBS nldo_kdl_contact_reference)
