@@ -9,7 +9,10 @@ target_include_directories(nldo_kdl_contact_reference PUBLIC ${CMAKE_CURRENT_SOU
 target_link_libraries(nldo_kdl_contact_reference PUBLIC nldo_kdl_reference
                       PRIVATE nldo_warnings nldo_sanitizers)
 
-# Against KDL: the Jacobian (and finite differences of forward kinematics).
+# Against KDL: the Jacobian (and finite differences of forward kinematics), the momentum
+# observer against ChainExternalWrenchEstimator on the same samples.
 nldo_add_gtest(nldo_contact_kdl_tests
-  SOURCES test_chain_jacobian.cpp
+  SOURCES test_chain_jacobian.cpp test_momentum_observer.cpp
   LIBS nldo_kdl_contact_reference)
+# The wrench estimate, in double and Q<F>.
+nldo_add_gtest(nldo_contact_tests SOURCES test_wrench_estimator.cpp)
