@@ -14,5 +14,5 @@ target_link_libraries(nldo_kdl_contact_reference PUBLIC nldo_kdl_reference
 nldo_add_gtest(nldo_contact_kdl_tests
   SOURCES test_chain_jacobian.cpp test_momentum_observer.cpp
   LIBS nldo_kdl_contact_reference)
-# The wrench estimate, in double and Q<F>.
-nldo_add_gtest(nldo_contact_tests SOURCES test_wrench_estimator.cpp)
+# The wrench estimate and the collision detector, in double and Q<F>.
+nldo_add_gtest(nldo_contact_tests SOURCES test_wrench_estimator.cpp test_collision_detector.cpp)
