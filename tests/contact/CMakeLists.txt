@@ -16,3 +16,5 @@ nldo_add_gtest(nldo_contact_kdl_tests
   LIBS nldo_kdl_contact_reference)
 # The wrench estimate and the collision detector, in double and Q<F>.
 nldo_add_gtest(nldo_contact_tests SOURCES test_wrench_estimator.cpp test_collision_detector.cpp)
+# 1,000 cycles of the whole contact path under a counting operator new.
+nldo_add_gtest(nldo_contact_allocation_tests SOURCES test_contact_allocation.cpp)
