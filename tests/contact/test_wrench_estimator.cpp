@@ -173,11 +173,16 @@ TEST(WrenchEstimator, RejectsBadConfigurationAndInput) {
   EXPECT_EQ(est.counters().rejected_inputs, 1u);
 }
 
-// Q16.16 against double on the 4-row SCARA problem (forces up to 50 N, J entries < 1 m). The
-// solve amplifies the input's rounding by the condition number: the bound is
-// (kappa^2 + 1) * (N + 1) * 16 LSB * |F| / |F|_unit, i.e. the LDL^T's perturbation bound with the
-// 1/2-LSB rounding of every product in J J^T, J tau and the factorisation (16 LSB per entry
-// covers N + Rows products, each 1/2 LSB, with margin for the Jacobi step).
+// Q16.16 against double on the 4-row SCARA problem (forces up to 50 N, J entries < 1 m), the
+// same rounded inputs on both sides, constant damping (so lambda is the same constant in both).
+// First-order perturbation bound of the SPD solve A F = b, A = J J^T + lambda^2 I:
+// |dF| <= (|db| + |dA| |F|) / lambda_min(A), with
+//   db: each of the R entries of J tau is N products rounded by 1/2 LSB: |db| <= sqrt(R) N/2 LSB;
+//   dA: each entry of J J^T is N rounded products and lambda^2 one more rounding, and the
+//       unpivoted LDL^T in Q (Higham, "Accuracy and Stability", thm 10.3, with the unit roundoff
+//       replaced by the 1/2-LSB absolute rounding of each of its <= R products per entry,
+//       relative to max |A_ij|) adds R LSB max|A_ij|: |dA| <= R ((N + 1)/2 + R max(1, |A|max)) LSB;
+// lambda_min(A) = sigma_min^2 + lambda^2 from the double run; the output rounds by 1/2 LSB.
 TEST(WrenchEstimator, FixedPointAgreesWithDouble) {
   using Q = nldo::fixed::Q<16>;
   nldo::fixed::reset_counters();
@@ -187,12 +192,12 @@ TEST(WrenchEstimator, FixedPointAgreesWithDouble) {
   model::SerialChain<4, double>::Data d;
   contact::WrenchEstimator<double, 4, 4> ed;
   contact::WrenchEstimator<Q, 4, 4> eq;
-  ASSERT_TRUE(ed.configure({0.05, 0.1, 6}).ok());
-  ASSERT_TRUE(eq.configure({0.05, 0.1, 6}).ok());
+  ASSERT_TRUE(ed.configure({0.05, 0.0, 6}).ok());
+  ASSERT_TRUE(eq.configure({0.05, 0.0, 6}).ok());
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   const double lsb = std::ldexp(1.0, -16);
-  double worst_ratio = 0.0;
+  double worst_ratio = 0.0, worst_n = 0.0;
   for (int trial = 0; trial < 200; ++trial) {
     Vec<double, 4> q;
     q << 2.5 * u(rng), 0.3 + 2.0 * std::fabs(u(rng)), 0.15 + 0.1 * u(rng), 3.0 * u(rng);
@@ -218,19 +223,20 @@ TEST(WrenchEstimator, FixedPointAgreesWithDouble) {
     contact::WrenchEstimate<Q, 4> oq;
     ASSERT_EQ(ed.estimate(Jd, tau, od), contact::WrenchError::kNone);
     ASSERT_EQ(eq.estimate(Jq, tq, oq), contact::WrenchError::kNone);
-    const Eigen::JacobiSVD<Mat<double, 4, 4>> svd(Jd);
-    const double smax = svd.singularValues().maxCoeff();
-    const double s2 = od.sigma_min * od.sigma_min + static_cast<double>(od.damping * od.damping);
-    const double kappa2 = smax * smax / s2;
-    const double scale = std::max(1.0, od.wrench.cwiseAbs().maxCoeff() + tau.cwiseAbs().maxCoeff());
-    const double bound = (kappa2 + 1.0) * 5 * 16 * lsb * scale;
+    const double lam_min = od.sigma_min * od.sigma_min + od.damping * od.damping;
+    const double a_max = (Jd * Jd.transpose()).cwiseAbs().maxCoeff() + od.damping * od.damping;
+    const double db = std::sqrt(4.0) * 4 / 2.0 * lsb;
+    const double dA = 4 * ((4 + 1) / 2.0 + 4 * std::max(1.0, a_max)) * lsb;
+    const double bound = (db + dA * od.wrench.norm()) / lam_min + lsb / 2;
     double e = 0.0;
     for (int i = 0; i < 4; ++i)
       e = std::max(e, std::fabs(static_cast<double>(oq.wrench(i)) - od.wrench(i)));
     worst_ratio = std::max(worst_ratio, e / bound);
+    worst_n = std::max(worst_n, e);
     EXPECT_LE(e, bound) << "trial " << trial;
   }
-  std::printf("Q16.16 wrench: error / bound max %.3f\n", worst_ratio);
+  std::printf("Q16.16 wrench: |F_q - F| max %.2e N (%.0f LSB), error / bound max %.2f\n", worst_n,
+              worst_n / lsb, worst_ratio);
   EXPECT_EQ(nldo::fixed::counters().saturations, 0u);
 }
 
