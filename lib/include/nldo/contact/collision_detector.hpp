@@ -115,6 +115,8 @@ struct DetectorCounters {
 
 template <class Scalar, int N>
 class CollisionDetector {
+  static_assert(N >= 1 && N <= 127, "joint indices are reported as int8_t");
+
  public:
   using Vector = Vec<Scalar, N>;
   using Wrench = Vec<Scalar, 6>;

@@ -14,6 +14,8 @@
 // several. Header-only, allocation-free; Scalar double, float or Q<F>.
 #pragma once
 
+#include <cstdint>
+
 #include "nldo/core/input_bounds.hpp"
 #include "nldo/core/scalar.hpp"
 #include "nldo/core/status.hpp"
