@@ -26,7 +26,7 @@ void cycles() {
   const auto desc = model::puma560_description();
   const model::SerialChain<6, S> chain(desc);
   const model::ChainJacobian<6, S> jac(desc);
-  const contact::ChainMomentumModel<6, S> mm(chain);
+  const contact::RecursiveChainMomentumModel<6, S> mm(chain, desc);  // the O(N) target path
   typename model::SerialChain<6, S>::Data d{};
   contact::MomentumObserver<S, 6> mo;
   nldo::observer::ObserverConfig<6> oc;

@@ -11,6 +11,7 @@
 
 #include "kdl_contact_reference.hpp"
 #include "model/test_chains.hpp"
+#include "nldo/analysis/q_error_bound.hpp"
 #include "nldo/contact/momentum_observer.hpp"
 #include "nldo/contact/momentum_terms.hpp"
 #include "nldo/fixed/q.hpp"
@@ -142,6 +143,94 @@ TEST(MomentumTerms, CoriolisTransposeIsTheKineticEnergyGradient) {
     }
   }
   EXPECT_LE(worst, 1e-8);
+}
+
+// The O(N) recursion (v_i x S_i) . sum_{j>=i} I_j v_j against the Christoffel C of the chain, on
+// three arms (prismatic joints, general twists and offsets in the mixed 7-DOF chain). Values
+// below 100 N.m from O(N^2) operations of the O(N^3) reference: 1e-11 is rounding.
+template <int N>
+void recursion_agrees(const model::ChainDescription<N>& desc, unsigned seed) {
+  const model::SerialChain<N, double> chain(desc);
+  const contact::ChainMomentumModel<N, double> reference(chain);
+  const contact::RecursiveChainMomentumModel<N, double> fast(chain, desc);
+  nldo::test::Sampler<N> s(desc, seed);
+  typename model::SerialChain<N, double>::Data d;
+  double worst = 0.0, scale = 0.0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const Vec<double, N> q = s.position(), qd = s.velocity();
+    contact::MomentumTerms<double, N> a, b;
+    reference.terms(d, q, qd, a);
+    fast.terms(d, q, qd, b);
+    worst =
+        std::max(worst, (a.coriolis_transpose_qd - b.coriolis_transpose_qd).cwiseAbs().maxCoeff());
+    scale = std::max(scale, a.coriolis_transpose_qd.cwiseAbs().maxCoeff());
+  }
+  std::printf("C^T qd, O(N) vs Christoffel (N = %d): max diff %.2e N.m (max |C^T qd| %.2f)\n", N,
+              worst, scale);
+  EXPECT_LE(worst, 1e-11);
+}
+
+TEST(MomentumTerms, RecursiveCoriolisTransposeAgreesWithTheChristoffelMatrix) {
+  recursion_agrees(model::puma560_with_drives_description(), 21);
+  recursion_agrees(nldo::test::mixed7_description(), 22);
+  recursion_agrees(nldo::test::rpr_description(), 23);
+}
+
+// In Q16.16 within the rounding bound QErrorBound derives for each state (the same template
+// run on the analysis scalar), no saturation.
+TEST(MomentumTerms, RecursiveCoriolisTransposeInFixedPointWithinItsBound) {
+  using Q = nldo::fixed::Q<16>;
+  using nldo::analysis::QErrorBound;
+  nldo::fixed::reset_counters();
+  const auto desc = model::puma560_with_drives_description();
+  const model::SerialChain<6, double> ce(desc);
+  const model::SerialChain<6, Q> cq(desc);
+  const contact::ChainCoriolisTranspose<6, double> te(desc);
+  const contact::ChainCoriolisTranspose<6, Q> tq(desc);
+  nldo::test::Sampler<6> s(desc, 24);
+  model::SerialChain<6, double>::Data de;
+  model::SerialChain<6, Q>::Data dq;
+  int violations = 0;
+  double worst = 0.0, worst_bound = 0.0;
+  const double lsb = std::ldexp(1.0, -16);
+  for (int trial = 0; trial < 200; ++trial) {
+    const V6 q0 = s.position(), qd0 = s.velocity();
+    Vec<Q, 6> q, qd;
+    V6 qe, qde;
+    for (int i = 0; i < 6; ++i) {
+      q(i) = Q(q0(i));
+      qd(i) = Q(qd0(i));
+      qe(i) = static_cast<double>(q(i));
+      qde(i) = static_cast<double>(qd(i));
+    }
+    V6 oe;
+    Vec<Q, 6> oq;
+    ce.update_configuration(de, qe);
+    te.compute(de, qde, oe);
+    cq.update_configuration(dq, q);
+    tq.compute(dq, qd, oq);
+    nldo::analysis::QErrorBoundScope scope(16);
+    const model::SerialChain<6, QErrorBound> cb(desc);
+    const contact::ChainCoriolisTranspose<6, QErrorBound> tb(desc);
+    model::SerialChain<6, QErrorBound>::Data db;
+    Vec<QErrorBound, 6> qb, qdb, ob;
+    for (int i = 0; i < 6; ++i) {
+      qb(i) = QErrorBound::interval(qe(i), qe(i));
+      qdb(i) = QErrorBound::interval(qde(i), qde(i));
+    }
+    cb.update_configuration(db, qb);
+    tb.compute(db, qdb, ob);
+    for (int i = 0; i < 6; ++i) {
+      const double e = std::fabs(static_cast<double>(oq(i)) - oe(i));
+      worst = std::max(worst, e / lsb);
+      worst_bound = std::max(worst_bound, ob(i).err() / lsb);
+      if (e > ob(i).err() + 1e-10) ++violations;  // + the double reference's own rounding
+    }
+  }
+  std::printf("C^T qd in Q16.16: err max %.1f LSB (derived bound max %.1f LSB)\n", worst,
+              worst_bound);
+  EXPECT_EQ(violations, 0);
+  EXPECT_EQ(nldo::fixed::counters().saturations, 0u);
 }
 
 // The SCARA's closed form against the general chain built from the same parameters.

@@ -9,6 +9,7 @@
 #include "nldo/control/joint_controller.hpp"
 #include "nldo/control/torque_limiter.hpp"
 #include "nldo/contact/collision_detector.hpp"
+#include "nldo/contact/coriolis_transpose.hpp"
 #include "nldo/contact/external_torque.hpp"
 #include "nldo/contact/momentum_observer.hpp"
 #include "nldo/contact/momentum_terms.hpp"

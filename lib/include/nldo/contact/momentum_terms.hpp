@@ -1,15 +1,17 @@
 // The model quantities of the generalized-momentum observer (contact/momentum_observer.hpp):
 // M(q), G(q) and C^T(q, qd) qd, with C a Coriolis matrix for which Mdot - 2C is skew (so
 // Mdot = C + C^T and C^T qd = Mdot qd - C qd). Exact, no numerical differentiation:
-//   - SerialChain: C from SerialChain::coriolis_matrix (Christoffel symbols of the analytic
-//     dM/dq_k), then C^T qd. O(N^3); see docs/contact.md for the O(N) recursion a firmware
-//     build would use instead (it needs the chain's link inertias in world coordinates).
+//   - SerialChain, ChainMomentumModel: C from SerialChain::coriolis_matrix (Christoffel
+//     symbols of the analytic dM/dq_k), then C^T qd. O(N^3): the reference.
+//   - SerialChain, RecursiveChainMomentumModel: C^T qd = (v_i x S_i) . sum_{j>=i} I_j v_j in
+//     O(N) (contact/coriolis_transpose.hpp): the one for a target.
 //   - Scara: closed form. M depends on q2 alone, so (C^T qd)_k = qd^T (dM/dq_k) qd / 2 is
 //         C^T qd = [0, -(p2 s2 / 2) (qd1^2 + qd1 qd2), 0, 0]      ((59)-(60) of the paper).
 // Each evaluator has the Model shape the observers' convenience update() takes:
 //   Scalar, kDof, Vector, Data, terms(Data&, q, qd, MomentumTerms&).
 #pragma once
 
+#include "nldo/contact/coriolis_transpose.hpp"
 #include "nldo/core/scalar.hpp"
 #include "nldo/core/types.hpp"
 #include "nldo/model/scara.hpp"
@@ -48,6 +50,31 @@ class ChainMomentumModel {
 
  private:
   const Chain& chain_;
+};
+
+template <int N, class Scalar_>
+class RecursiveChainMomentumModel {
+ public:
+  using Scalar = Scalar_;
+  static constexpr int kDof = N;
+  using Chain = model::SerialChain<N, Scalar>;
+  using Vector = Vec<Scalar, N>;
+  using Data = typename Chain::Data;
+
+  // desc: the chain's own description (for the link inertias).
+  RecursiveChainMomentumModel(const Chain& chain, const model::ChainDescription<N>& desc)
+      : chain_(chain), ct_(desc) {}
+
+  void terms(Data& d, const Vector& q, const Vector& qd, MomentumTerms<Scalar, N>& out) const {
+    chain_.update_configuration(d, q);
+    chain_.mass_matrix(d, out.mass);
+    chain_.gravity(d, out.gravity);
+    ct_.compute(d, qd, out.coriolis_transpose_qd);
+  }
+
+ private:
+  const Chain& chain_;
+  ChainCoriolisTranspose<N, Scalar> ct_;
 };
 
 template <class Scalar_>

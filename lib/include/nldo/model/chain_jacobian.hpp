@@ -95,6 +95,15 @@ class ChainJacobian {
     return JacobianError::kNone;
   }
 
+  // Poses of every link frame in one pass.
+  void poses(const Data& data, LinkPose<Scalar> (&out)[N]) const {
+    LinkPose<Scalar> p = identity();
+    for (int i = 0; i < N; ++i) {
+      advance(data, i, p);
+      out[i] = p;
+    }
+  }
+
   // Base-frame position of a point given in frame `link`.
   JacobianError position(const Data& data, int link, const Point3<Scalar>& point,
                          Point3<Scalar>& out) const {
