@@ -503,3 +503,31 @@ TEST(MomentumObserver, FixedPointAtTheDerivedBoundAndBitExact) {
 }
 
 }  // namespace
+
+namespace {
+
+// A saturation while the model is evaluated (qd = 200 rad/s: qd^2 leaves the Q16.16 range in
+// C^T qd, while K M qd with K = 1/s stays inside it) fails the step with the code and a
+// counter, and the state stays unchanged.
+TEST(MomentumObserver, FixedPointSaturationInTheModelFailsTheStep) {
+  using Q = nldo::fixed::Q<16>;
+  using VQ = Vec<Q, 6>;
+  const auto desc = model::puma560_with_drives_description();
+  const model::SerialChain<6, Q> chain(desc);
+  const contact::RecursiveChainMomentumModel<6, Q> mm(chain, desc);
+  model::SerialChain<6, Q>::Data d;
+  contact::MomentumObserver<Q, 6> mo;
+  ASSERT_EQ(mo.configure(gain_config(1.0)), contact::MomentumConfigError::kNone);
+  const VQ zero = VQ::Zero();
+  ASSERT_EQ(mo.update(mm, d, zero, zero, zero), StepError::kNone);
+  const VQ before = mo.estimate(zero);
+  VQ fast = zero;
+  fast(0) = Q(200.0);
+  fast(1) = Q(200.0);
+  EXPECT_EQ(mo.update(mm, d, zero, fast, zero), StepError::kArithmeticSaturation);
+  EXPECT_EQ(mo.counters().saturated_steps, 1u);
+  EXPECT_EQ(mo.counters().updates, 1u);
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(mo.estimate(zero)(i).raw(), before(i).raw());
+}
+
+}  // namespace

@@ -95,6 +95,32 @@ class MomentumObserver {
   Vector estimate(const Vector& /*qd*/) const { return initialized_ ? r_ : Vector(Vector::Zero()); }
 
   StepError update(const Terms& terms, const Vector& qd, const Vector& tau_applied) {
+    return update_from(terms, qd, tau_applied, ArithmeticEvents<Scalar>::count());
+  }
+
+  // Convenience (the NLDO's shape): checks q, evaluates the momentum model, then updates. A
+  // fixed-point saturation while evaluating the model fails the step too.
+  template <class Model>
+  StepError update(const Model& model, typename Model::Data& data, const Vector& q,
+                   const Vector& qd, const Vector& tau_applied) {
+    const StepError err = check_state(bounds_, q, qd);
+    if (err != StepError::kNone) {
+      ++counters_.rejected_inputs;
+      return err;
+    }
+    const std::uint32_t events_before = ArithmeticEvents<Scalar>::count();
+    model.terms(data, q, qd, terms_);
+    return update_from(terms_, qd, tau_applied, events_before);
+  }
+
+  const Vector& gain() const { return gain_; }
+  const Vector& dt_gain() const { return dt_gain_; }
+  const InputBounds<Scalar, N>& bounds() const { return bounds_; }
+  const observer::ObserverCounters& counters() const { return counters_; }
+
+ private:
+  StepError update_from(const Terms& terms, const Vector& qd, const Vector& tau_applied,
+                        std::uint32_t events_before) {
     StepError err = check_velocity_torque(bounds_, qd, tau_applied);
     if (err == StepError::kNone && (!all_finite(terms.mass) || !all_finite(terms.gravity) ||
                                     !all_finite(terms.coriolis_transpose_qd)))
@@ -103,7 +129,6 @@ class MomentumObserver {
       ++counters_.rejected_inputs;
       return err;
     }
-    const std::uint32_t events_before = ArithmeticEvents<Scalar>::count();
     const Vector kp = gain_.cwiseProduct(terms.mass * qd);  // K p_k
     const Vector kp0 = initialized_ ? gain_p0_ : kp;
     const Vector integral = initialized_ ? integral_ : Vector(Vector::Zero());
@@ -122,25 +147,6 @@ class MomentumObserver {
     return StepError::kNone;
   }
 
-  // Convenience (the NLDO's shape): checks q, evaluates the momentum model, then updates.
-  template <class Model>
-  StepError update(const Model& model, typename Model::Data& data, const Vector& q,
-                   const Vector& qd, const Vector& tau_applied) {
-    const StepError err = check_state(bounds_, q, qd);
-    if (err != StepError::kNone) {
-      ++counters_.rejected_inputs;
-      return err;
-    }
-    model.terms(data, q, qd, terms_);
-    return update(terms_, qd, tau_applied);
-  }
-
-  const Vector& gain() const { return gain_; }
-  const Vector& dt_gain() const { return dt_gain_; }
-  const InputBounds<Scalar, N>& bounds() const { return bounds_; }
-  const observer::ObserverCounters& counters() const { return counters_; }
-
- private:
   Vector gain_ = Vector::Zero(), dt_gain_ = Vector::Zero();
   Vector r_, integral_, gain_p0_;
   bool initialized_ = false;
