@@ -12,6 +12,7 @@
 #include "kdl_contact_reference.hpp"
 #include "model/test_chains.hpp"
 #include "nldo/analysis/q_error_bound.hpp"
+#include "nldo/contact/collision_detector.hpp"
 #include "nldo/contact/momentum_observer.hpp"
 #include "nldo/contact/momentum_terms.hpp"
 #include "nldo/fixed/q.hpp"
@@ -528,6 +529,81 @@ TEST(MomentumObserver, FixedPointSaturationInTheModelFailsTheStep) {
   EXPECT_EQ(mo.counters().saturated_steps, 1u);
   EXPECT_EQ(mo.counters().updates, 1u);
   for (int i = 0; i < 6; ++i) EXPECT_EQ(mo.estimate(zero)(i).raw(), before(i).raw());
+}
+
+}  // namespace
+
+namespace {
+
+// Detection latency from the guaranteed rate, the two estimators on the same samples (PUMA +
+// drives at rest, a step tau_ext = 3 x the contact threshold on joint 2, debounce 3).
+//  - MO: r_k = (1 - (1 - TK)^k) tau_ext exactly, so the onset is at
+//        k* = ceil(ln(1 - th / |tau_ext|) / ln(1 - TK)) + debounce - 1, to the sample.
+//  - NLDO (Y = y I): |e_k| <= rho^k |tau_ext| (above), so the onset is no later than the first
+//    k with rho^k |tau_ext| < |tau_ext,2| - th, plus debounce - 1. Its rates are y / lambda_i(M):
+//    with one y for all joints the heavy modes are slower by the condition number of M.
+TEST(MomentumObserver, DetectionLatencyFollowsFromTheRate) {
+  V6 q;
+  q << 0.1, -0.5, 0.8, 0.2, 0.6, -0.3;
+  Chain6::Data d;
+  V6 g;
+  M6 m;
+  puma().update_configuration(d, q);
+  puma().gravity(d, g);
+  puma().mass_matrix(d, m);
+  const double th = 2.0;
+  V6 ext = V6::Zero();
+  ext(1) = -3.0 * th;
+  contact::DetectorConfig<6> dc;
+  dc.level[0].static_part = V6::Constant(th);
+  dc.level[1].static_part = V6::Constant(4.0 * th);
+  dc.debounce_samples = 3;
+  Samples s;
+  for (int k = 0; k < 2000; ++k) {
+    s.q.push_back(q);
+    s.qd.push_back(V6::Zero());
+    s.tau.push_back(g - ext);
+    s.tau_ext.push_back(ext);
+  }
+  auto onset = [&](const std::vector<V6>& est) {
+    contact::CollisionDetector<double, 6> det;
+    EXPECT_TRUE(det.configure(dc).ok());
+    for (std::size_t k = 0; k < est.size(); ++k) {
+      const auto st = det.step(static_cast<std::uint32_t>(k), est[k], V6::Zero(), s.tau[k]);
+      if (st.event_count > 0) {
+        EXPECT_EQ(st.events[0].joint, 1);
+        return static_cast<int>(k);
+      }
+    }
+    return -1;
+  };
+  contact::MomentumObserver<double, 6> mo;
+  ASSERT_EQ(mo.configure(gain_config(kGain)), contact::MomentumConfigError::kNone);
+  const int k_mo = onset(run(mo, contact::ChainMomentumModel<6, double>(puma()), s));
+  const int k_mo_expected = static_cast<int>(std::ceil(std::log(1.0 - th / std::fabs(ext(1))) /
+                                                       std::log(1.0 - kT * kGain))) +
+                            dc.debounce_samples - 1;
+  EXPECT_EQ(k_mo, k_mo_expected);
+  // The NLDO's fastest monotone gain at this q (T y / lambda_min(M) = 1), the same rule the
+  // momentum observer's T K <= 1 follows: no tuning of one side only.
+  const Eigen::SelfAdjointEigenSolver<M6> eig(m);
+  const double y = eig.eigenvalues().minCoeff() / kT;
+  nldo::observer::DisturbanceObserver<double, 6> nldo_obs;
+  ASSERT_EQ(nldo_obs.configure(gain_config(y)), nldo::observer::ConfigError::kNone);
+  const int k_nldo = onset(run(nldo_obs, puma(), s));
+  const double rho = std::max(std::fabs(1.0 - kT * y / eig.eigenvalues().minCoeff()),
+                              std::fabs(1.0 - kT * y / eig.eigenvalues().maxCoeff()));
+  // estimate() after update k is tau_d^_{k+1} for the NLDO: the error bound is rho^(k+1).
+  const int k_nldo_bound =
+      static_cast<int>(std::ceil(std::log((std::fabs(ext(1)) - th) / ext.norm()) / std::log(rho))) -
+      1 + dc.debounce_samples - 1;
+  EXPECT_GE(k_nldo, 0);
+  EXPECT_LE(k_nldo, k_nldo_bound);
+  std::printf(
+      "latency to a 3x-threshold step on joint 2: MO %d ms (predicted %d), NLDO %d ms "
+      "(bound %d; rho = %.5f, y = %.0f, lambda(M) in [%.3f, %.3f])\n",
+      k_mo + 1, k_mo_expected + 1, k_nldo + 1, k_nldo_bound + 1, rho, y,
+      eig.eigenvalues().minCoeff(), eig.eigenvalues().maxCoeff());
 }
 
 }  // namespace
