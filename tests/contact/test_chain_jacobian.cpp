@@ -142,9 +142,9 @@ TEST(ChainJacobian, AgreesWithFiniteDifferencesOfForwardKinematics) {
 }
 
 // (61): the closed form of scara.hpp is rows [vx, vy, vz, wz] of the chain Jacobian at the
-// origin of frame 4 (the tool point on the joint-4 axis, at the end of link 2) -- except the
-// sign of J(wz, q4): the paper's M14 = M24 = -p5 (59) makes link 4 turn at qd1 + qd2 - qd4
-// (the chain's joint 4 turns about -z), while (61) prints +1 (docs/contact.md).
+// origin of frame 4 (the tool point on the joint-4 axis, at the end of link 2), with the
+// errata's sign of J(wz, q4): the paper's M14 = M24 = -p5 (59) makes link 4 turn at
+// qd1 + qd2 - qd4 (the chain's joint 4 turns about -z), while (61) prints +1.
 TEST(ChainJacobian, ScaraClosedFormIsTheChainJacobianAtTheTool) {
   const auto desc = model::scara_chain_description(model::ScaraPhysical{});
   Kinematics<4> k(desc);
@@ -157,7 +157,7 @@ TEST(ChainJacobian, ScaraClosedFormIsTheChainJacobianAtTheTool) {
     nldo::SquareMat<double, 4> J61;
     scara.jacobian(q, J61);
     const int rows[4] = {0, 1, 2, 5};
-    J61(3, 3) = -J61(3, 3);
+    EXPECT_EQ(J61(3, 3), -1.0);
     for (int r = 0; r < 4; ++r)
       worst = std::max(worst, (J.row(rows[r]) - J61.row(r)).cwiseAbs().maxCoeff());
     // The other rows (wx, wy) are zero: every SCARA axis is vertical.

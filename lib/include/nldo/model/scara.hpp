@@ -112,7 +112,8 @@ class Scara {
     c(1, 0) = h * qd(0);
   }
 
-  // Geometric Jacobian (61) in [vx, vy, vz, wz] with respect to the base frame.
+  // Geometric Jacobian (61) in [vx, vy, vz, wz] with respect to the base frame, with the
+  // errata's sign of J(wz, q4): -1, as the paper's own (59) implies (docs/paper-errata.md).
   void jacobian(const Vector& q, Matrix& j) const {
     const SinCosPair<Scalar> t1 = sin_cos(q(0)), t12 = sin_cos(Scalar(q(0) + q(1)));
     const Scalar s1 = t1.sin, c1 = t1.cos, s12 = t12.sin, c12 = t12.cos;
@@ -120,7 +121,7 @@ class Scara {
     j << -a1_ * s1 - a2_ * s12, -a2_ * s12, zero, zero,
          a1_ * c1 + a2_ * c12, a2_ * c12, zero, zero,
          zero, zero, -one, zero,
-         one, one, zero, one;
+         one, one, zero, -one;
   }
 
  private:
