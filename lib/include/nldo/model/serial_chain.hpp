@@ -22,12 +22,18 @@
 // 0 or +-pi/2, which is then a signed permutation), no 3x3 or 4x4 products, no 6x6 spatial
 // matrices. Per link the inertia is kept about the frame origin with its first moment
 // h = m c, so no COM acceleration is formed. The only trigonometry per step is one sin/cos
-// pair per revolute joint (update_configuration). Header-only, no heap, no exceptions, no
-// virtual functions; math through ADL so Scalar may be double, float or nldo::fixed::Q<F>.
+// pair per revolute joint (update_configuration). Every sum of two or three products is one
+// fused operation (core/fused.hpp: the plain expression in double and float, one rounding of
+// the exact int64 sum in Q), and terms that are zero by the robot's structure are skipped the
+// same way for every scalar (revolute joints with a = d = 0, link 0's w = wd = 0; see
+// docs/fixed-point.md). Header-only, no heap, no exceptions, no virtual functions; math
+// through ADL so Scalar may be double, float or nldo::fixed::Q<F>.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 
+#include "nldo/core/fused.hpp"
 #include "nldo/core/scalar.hpp"
 #include "nldo/core/trig.hpp"
 #include "nldo/core/types.hpp"
@@ -188,6 +194,28 @@ constexpr ChainError validate(const ChainDescription<N>& desc, int* bad_link = n
 
 namespace detail {
 
+// sin and cos of a constant DH angle (twist, offset), in double, the same on every target:
+// an exact reduction to |x| < 2 pi (fmod is exact), then the deterministic kernel of
+// core/trig.hpp with its reduction (the same operations as nldo::sin_cos there). libm's sin
+// and cos round differently on glibc and newlib, which would make the constants of a chain
+// with a general twist differ between the host and a Cortex-M build (and they cost the image
+// about 4 KiB of flash).
+inline SinCosPair<double> constant_sin_cos(double x) {
+  constexpr double kTwoPi = 6.28318530717958647692;
+  const double r0 = (x > -kTwoPi && x < kTwoPi) ? x : std::fmod(x, kTwoPi);
+  const double t = r0 * 0.636619772367581343075535053490057448;  // 2 / pi
+  const long n = static_cast<long>(t >= 0.0 ? t + 0.5 : t - 0.5);
+  const double fn = static_cast<double>(n);
+  constexpr double pio2_1 = 1.57079632673412561417e+00, pio2_1t = 6.07710050650619224932e-11;
+  const SinCosPair<double> k = nldo::detail::sin_cos_kernel((r0 - fn * pio2_1) - fn * pio2_1t);
+  switch (static_cast<unsigned long>(n) & 3u) {
+    case 0: return {k.sin, k.cos};
+    case 1: return {k.cos, -k.sin};
+    case 2: return {-k.sin, -k.cos};
+    default: return {-k.cos, k.sin};
+  }
+}
+
 template <class S>
 struct V3 {
   S x{}, y{}, z{};
@@ -214,11 +242,17 @@ inline V3<S>& operator+=(V3<S>& a, const V3<S>& b) {
 }
 template <class S>
 inline V3<S> cross(const V3<S>& a, const V3<S>& b) {
-  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+  return {mul_sub(a.y, b.z, a.z, b.y), mul_sub(a.z, b.x, a.x, b.z), mul_sub(a.x, b.y, a.y, b.x)};
+}
+// s + a x b, each component one fused operation.
+template <class S>
+inline V3<S> add_cross(const V3<S>& s, const V3<S>& a, const V3<S>& b) {
+  return {plus_mul_sub(s.x, a.y, b.z, a.z, b.y), plus_mul_sub(s.y, a.z, b.x, a.x, b.z),
+          plus_mul_sub(s.z, a.x, b.y, a.y, b.x)};
 }
 template <class S>
 inline S dot(const V3<S>& a, const V3<S>& b) {
-  return a.x * b.x + a.y * b.y + a.z * b.z;
+  return mul_add3(a.x, b.x, a.y, b.y, a.z, b.z);
 }
 
 // Symmetric 3x3 (an inertia tensor).
@@ -229,8 +263,8 @@ struct Sym3 {
 
 template <class S>
 inline V3<S> operator*(const Sym3<S>& I, const V3<S>& v) {
-  return {I.xx * v.x + I.xy * v.y + I.xz * v.z, I.xy * v.x + I.yy * v.y + I.yz * v.z,
-          I.xz * v.x + I.yz * v.y + I.zz * v.z};
+  return {mul_add3(I.xx, v.x, I.xy, v.y, I.xz, v.z), mul_add3(I.xy, v.x, I.yy, v.y, I.yz, v.z),
+          mul_add3(I.xz, v.x, I.yz, v.y, I.zz, v.z)};
 }
 template <class S>
 inline Sym3<S>& operator+=(Sym3<S>& a, const Sym3<S>& b) {
@@ -316,17 +350,18 @@ class SerialChain {
 
   // Precondition: validate(desc) == ChainError::kNone (checked by the caller: no exceptions).
   explicit SerialChain(const ChainDescription<N>& desc) {
-    using std::cos;
-    using std::sin;
     for (int i = 0; i < N; ++i) {
       const LinkDescription& l = desc.links[i];
       Joint& j = joints_[i];
       j.type = l.type;
       j.sign = from_double<Scalar>(l.axis_sign >= 0.0 ? 1.0 : -1.0);
+      j.negative = l.axis_sign < 0.0;
+      j.origin_zero = l.type == JointType::kRevolute && l.a == 0.0 && l.d == 0.0;
       // The constant trigonometry is evaluated in double, then converted. Twists within
       // 1e-12 rad of 0 or +-pi/2 (the common DH case) are snapped to exact values and their
       // Rot_x is applied as a signed permutation (no multiplications).
-      double ca = cos(l.alpha), sa = sin(l.alpha);
+      const SinCosPair<double> ta = detail::constant_sin_cos(l.alpha);
+      double ca = ta.cos, sa = ta.sin;
       constexpr double kHalfPi = 1.57079632679489661923;
       constexpr double kSnap = 1e-12;
       if (l.alpha > -kSnap && l.alpha < kSnap) {
@@ -351,8 +386,9 @@ class SerialChain {
       j.a = from_double<Scalar>(l.a);
       j.theta0 = from_double<Scalar>(l.theta);
       j.d0 = from_double<Scalar>(l.d);
-      j.ct0 = from_double<Scalar>(cos(l.theta));
-      j.st0 = from_double<Scalar>(sin(l.theta));
+      const SinCosPair<double> tt = detail::constant_sin_cos(l.theta);
+      j.ct0 = from_double<Scalar>(tt.cos);
+      j.st0 = from_double<Scalar>(tt.sin);
       j.origin0 = V3{from_double<Scalar>(l.a), from_double<Scalar>(-sa * l.d),
                      from_double<Scalar>(ca * l.d)};
       // Inertia about the frame origin: I_o = I_c + m (|c|^2 1 - c c^T), in double.
@@ -387,13 +423,13 @@ class SerialChain {
     for (int i = 0; i < N; ++i) {
       const Joint& j = joints_[i];
       if (j.type == JointType::kRevolute) {
-        const Scalar theta = j.theta0 + j.sign * q(i);
+        const Scalar theta = j.theta0 + signed_by(j, q(i));
         const SinCosPair<Scalar> t = sin_cos(theta);  // deterministic across targets
         d.cos_theta[i] = t.cos;
         d.sin_theta[i] = t.sin;
         d.origin[i] = j.origin0;
       } else {
-        const Scalar dist = j.d0 + j.sign * q(i);
+        const Scalar dist = j.d0 + signed_by(j, q(i));
         d.cos_theta[i] = j.ct0;
         d.sin_theta[i] = j.st0;
         d.origin[i] = V3{j.a, -(j.sa * dist), j.ca * dist};
@@ -414,8 +450,13 @@ class SerialChain {
       const V3& p = d.origin[i];
       const V3 hr = to_parent(d, i, d.comp_h[i]);
       d.comp_mass[i - 1] = d.comp_mass[i - 1] + m;
-      d.comp_h[i - 1] += hr + m * p;
       Sym3 I = rotate_to_parent(d, i, d.comp_inertia[i]);
+      if (joints_[i].origin_zero) {  // p = 0: no parallel-axis terms
+        d.comp_h[i - 1] += hr;
+        d.comp_inertia[i - 1] += I;
+        continue;
+      }
+      d.comp_h[i - 1] += hr + m * p;
       // Parallel axis with first moment: + 2 (p.g) 1 - (p g^T + g p^T), g = hr + m p / 2.
       const V3 g = hr + (half_ * m) * p;
       const Scalar pg = dot(p, g);
@@ -424,9 +465,9 @@ class SerialChain {
       I.xx = I.xx + (two_pg - (pxgx + pxgx));
       I.yy = I.yy + (two_pg - (pygy + pygy));
       I.zz = I.zz + (two_pg - (pzgz + pzgz));
-      I.xy = I.xy - (p.x * g.y + g.x * p.y);
-      I.xz = I.xz - (p.x * g.z + g.x * p.z);
-      I.yz = I.yz - (p.y * g.z + g.y * p.z);
+      I.xy = I.xy - mul_add(p.x, g.y, g.x, p.y);
+      I.xz = I.xz - mul_add(p.x, g.z, g.x, p.z);
+      I.yz = I.yz - mul_add(p.y, g.z, g.y, p.z);
       d.comp_inertia[i - 1] += I;
     }
     // Column j: the spatial momentum of composite j moving along joint j, carried inwards.
@@ -436,13 +477,13 @@ class SerialChain {
       const Sym3& I = d.comp_inertia[j];
       V3 f, n;
       if (jj.type == JointType::kRevolute) {  // w = s z: f = w x h, n = I w
-        f = V3{-(jj.sign * h.y), jj.sign * h.x, Scalar(0)};
-        n = V3{jj.sign * I.xz, jj.sign * I.yz, jj.sign * I.zz};
+        f = V3{-signed_by(jj, h.y), signed_by(jj, h.x), Scalar(0)};
+        n = V3{signed_by(jj, I.xz), signed_by(jj, I.yz), signed_by(jj, I.zz)};
       } else {  // v = s z: f = m v, n = h x v
-        f = V3{Scalar(0), Scalar(0), jj.sign * d.comp_mass[j]};
-        n = V3{jj.sign * h.y, -(jj.sign * h.x), Scalar(0)};
+        f = V3{Scalar(0), Scalar(0), signed_by(jj, d.comp_mass[j])};
+        n = V3{signed_by(jj, h.y), -signed_by(jj, h.x), Scalar(0)};
       }
-      M(j, j) = jj.sign * (jj.type == JointType::kRevolute ? n.z : f.z);
+      M(j, j) = signed_by(jj, jj.type == JointType::kRevolute ? n.z : f.z);
       // Skipped when zero: results without armature stay bit-identical, no extra add.
       if (jj.has_armature) M(j, j) = M(j, j) + jj.armature;
       for (int i = j - 1; i >= 0; --i) {
@@ -450,14 +491,16 @@ class SerialChain {
         const V3 fp = to_parent(d, i + 1, f);
         const V3& p = d.origin[i + 1];
         Scalar mij;
+        const bool moved = !joints_[i + 1].origin_zero;  // else p = 0: no p x f term
         if (i > 0) {
-          n = to_parent(d, i + 1, n) + cross(p, fp);
+          n = moved ? add_cross(to_parent(d, i + 1, n), p, fp) : to_parent(d, i + 1, n);
           f = fp;
-          mij = ji.sign * (ji.type == JointType::kRevolute ? n.z : f.z);
+          mij = signed_by(ji, ji.type == JointType::kRevolute ? n.z : f.z);
         } else if (ji.type == JointType::kRevolute) {  // last step: only the z component
-          mij = ji.sign * (z_to_parent(d, 1, n) + (p.x * fp.y - p.y * fp.x));
+          const Scalar nz = z_to_parent(d, 1, n);
+          mij = signed_by(ji, moved ? nz + mul_sub(p.x, fp.y, p.y, fp.x) : nz);
         } else {
-          mij = ji.sign * fp.z;
+          mij = signed_by(ji, fp.z);
         }
         M(i, j) = mij;
         M(j, i) = mij;
@@ -558,7 +601,14 @@ class SerialChain {
     Sym3 inertia{};           // about the frame origin, frame i
     bool has_armature = false;
     Scalar armature{};        // G^2 Jm, added to M_ii
+    bool negative = false;    // sign == -1
+    bool origin_zero = false;  // revolute with a = d = 0: the frame origin is the parent's
   };
+
+  // s x for the axis sign s = +-1: x or -x, exact in every scalar (as s * x is).
+  __attribute__((always_inline)) static Scalar signed_by(const Joint& j, const Scalar& x) {
+    return j.negative ? -x : x;
+  }
 
   // Rot_x(alpha) u and Rot_x(alpha)^T u.
   static V3 rot_x(const Joint& j, const V3& u) {
@@ -568,7 +618,7 @@ class SerialChain {
       case Twist::kMinusHalfPi: return V3{u.x, u.z, -u.y};
       case Twist::kGeneral: break;
     }
-    return V3{u.x, j.ca * u.y - j.sa * u.z, j.sa * u.y + j.ca * u.z};
+    return V3{u.x, mul_sub(j.ca, u.y, j.sa, u.z), mul_add(j.sa, u.y, j.ca, u.z)};
   }
   static V3 rot_x_transposed(const Joint& j, const V3& u) {
     switch (j.twist) {
@@ -577,13 +627,13 @@ class SerialChain {
       case Twist::kMinusHalfPi: return V3{u.x, -u.z, u.y};
       case Twist::kGeneral: break;
     }
-    return V3{u.x, j.ca * u.y + j.sa * u.z, j.ca * u.z - j.sa * u.y};
+    return V3{u.x, mul_add(j.ca, u.y, j.sa, u.z), mul_sub(j.ca, u.z, j.sa, u.y)};
   }
 
   // R_i v with R_i = Rot_x(alpha) Rot_z(theta): frame-i coordinates to frame i-1.
   V3 to_parent(const Data& d, int i, const V3& v) const {
     const Scalar c = d.cos_theta[i], s = d.sin_theta[i];
-    return rot_x(joints_[i], V3{c * v.x - s * v.y, s * v.x + c * v.y, v.z});
+    return rot_x(joints_[i], V3{mul_sub(c, v.x, s, v.y), mul_add(s, v.x, c, v.y), v.z});
   }
 
   // (R_i v).z
@@ -591,36 +641,36 @@ class SerialChain {
     const Joint& j = joints_[i];
     switch (j.twist) {
       case Twist::kZero: return v.z;
-      case Twist::kPlusHalfPi: return d.sin_theta[i] * v.x + d.cos_theta[i] * v.y;
-      case Twist::kMinusHalfPi: return -(d.sin_theta[i] * v.x + d.cos_theta[i] * v.y);
+      case Twist::kPlusHalfPi: return mul_add(d.sin_theta[i], v.x, d.cos_theta[i], v.y);
+      case Twist::kMinusHalfPi: return -mul_add(d.sin_theta[i], v.x, d.cos_theta[i], v.y);
       case Twist::kGeneral: break;
     }
-    return j.sa * (d.sin_theta[i] * v.x + d.cos_theta[i] * v.y) + j.ca * v.z;
+    return mul_add(j.sa, mul_add(d.sin_theta[i], v.x, d.cos_theta[i], v.y), j.ca, v.z);
   }
 
   // R_i^T v: frame i-1 coordinates to frame i.
   V3 to_child(const Data& d, int i, const V3& v) const {
     const V3 u = rot_x_transposed(joints_[i], v);
     const Scalar c = d.cos_theta[i], s = d.sin_theta[i];
-    return V3{c * u.x + s * u.y, c * u.y - s * u.x, u.z};
+    return V3{mul_add(c, u.x, s, u.y), mul_sub(c, u.y, s, u.x), u.z};
   }
 
   // R_i I R_i^T, as two planar rotations of a symmetric tensor (double-angle form).
   Sym3 rotate_to_parent(const Data& d, int i, const Sym3& I) const {
     const Joint& j = joints_[i];
     const Scalar c = d.cos_theta[i], s = d.sin_theta[i];
-    const Scalar c2 = c * c - s * s;
+    const Scalar c2 = mul_sub(c, c, s, s);
     const Scalar cs = c * s;
     const Scalar s2 = cs + cs;
     // Rot_z(theta): the xy block and the (xz, yz) column.
     const Scalar sum = half_ * (I.xx + I.yy), dif = half_ * (I.xx - I.yy);
     Sym3 r;
-    r.xx = sum + dif * c2 - I.xy * s2;
-    r.yy = sum - dif * c2 + I.xy * s2;
+    r.xx = add_mul_sub(sum, dif, c2, I.xy, s2);
+    r.yy = sub_mul_add(sum, dif, c2, I.xy, s2);
     r.zz = I.zz;
-    r.xy = dif * s2 + I.xy * c2;
-    r.xz = c * I.xz - s * I.yz;
-    r.yz = s * I.xz + c * I.yz;
+    r.xy = mul_add(dif, s2, I.xy, c2);
+    r.xz = mul_sub(c, I.xz, s, I.yz);
+    r.yz = mul_add(s, I.xz, c, I.yz);
     // Rot_x(alpha): the yz block and the (xy, xz) row.
     switch (j.twist) {
       case Twist::kZero: return r;
@@ -630,11 +680,11 @@ class SerialChain {
     }
     const Scalar sum2 = half_ * (r.yy + r.zz), dif2 = half_ * (r.yy - r.zz);
     return Sym3{r.xx,
-                sum2 + dif2 * j.c2a - r.yz * j.s2a,
-                sum2 - dif2 * j.c2a + r.yz * j.s2a,
-                j.ca * r.xy - j.sa * r.xz,
-                j.sa * r.xy + j.ca * r.xz,
-                dif2 * j.s2a + r.yz * j.c2a};
+                add_mul_sub(sum2, dif2, j.c2a, r.yz, j.s2a),
+                sub_mul_add(sum2, dif2, j.c2a, r.yz, j.s2a),
+                mul_sub(j.ca, r.xy, j.sa, r.xz),
+                mul_add(j.sa, r.xy, j.ca, r.xz),
+                mul_add(dif2, j.s2a, r.yz, j.c2a)};
   }
 
   template <bool kVelocity, bool kAcceleration>
@@ -650,14 +700,14 @@ class SerialChain {
       if constexpr (kVelocity) {
         if (i > 0) {  // below link 0 the base does not move: w = wd = 0
           const V3& p = d.origin[i];
-          ap += cross(wd, p) + cross(w, cross(w, p));
+          if (!j.origin_zero) ap += add_cross(cross(wd, p), w, cross(w, p));
           wi = to_child(d, i, w);
           wdi = to_child(d, i, wd);
         }
       }
       V3 ai = to_child(d, i, ap);
       if constexpr (kVelocity) {
-        const Scalar rate = j.sign * (*qd)(i);
+        const Scalar rate = signed_by(j, (*qd)(i));
         if (j.type == JointType::kRevolute) {
           // wd += w x (rate z) (+ rate_dot z below); w += rate z.
           wdi.x = wdi.x + wi.y * rate;
@@ -671,7 +721,7 @@ class SerialChain {
         }
       }
       if constexpr (kAcceleration) {
-        const Scalar rate_dot = j.sign * (*qdd)(i);
+        const Scalar rate_dot = signed_by(j, (*qdd)(i));
         if (j.type == JointType::kRevolute) {
           wdi.z = wdi.z + rate_dot;
         } else {
@@ -679,8 +729,19 @@ class SerialChain {
         }
       }
       if constexpr (kVelocity) {
-        d.force[i] = j.mass * ai + cross(wdi, j.h) + cross(wi, cross(wi, j.h));
-        d.moment[i] = j.inertia * wdi + cross(wi, j.inertia * wi) + cross(j.h, ai);
+        if (i == 0 && !kAcceleration && j.type == JointType::kRevolute) {
+          // Link 0 without qdd: w = (0, 0, r) and wd = 0, so the general terms below reduce to
+          // these (the same values: only products with an exact zero factor are left out).
+          const Scalar r = wi.z;
+          const V3 t{-(r * j.h.y), r * j.h.x, Scalar(0)};  // w x h
+          d.force[i] = V3{mul_sub(j.mass, ai.x, r, t.y), mul_add(j.mass, ai.y, r, t.x),
+                          j.mass * ai.z};
+          const Scalar iw_x = j.inertia.xz * r, iw_y = j.inertia.yz * r;  // I w
+          d.moment[i] = add_cross(V3{-(r * iw_y), r * iw_x, Scalar(0)}, j.h, ai);
+        } else {
+          d.force[i] = add_cross(add_cross(j.mass * ai, wdi, j.h), wi, cross(wi, j.h));
+          d.moment[i] = add_cross(add_cross(j.inertia * wdi, wi, j.inertia * wi), j.h, ai);
+        }
       } else {
         d.force[i] = j.mass * ai;
         d.moment[i] = cross(j.h, ai);
@@ -693,13 +754,14 @@ class SerialChain {
     V3 f = d.force[N - 1], n = d.moment[N - 1];
     for (int i = N - 1;; --i) {
       const Joint& j = joints_[i];
-      tau(i) = j.sign * (j.type == JointType::kRevolute ? n.z : f.z);
+      tau(i) = signed_by(j, j.type == JointType::kRevolute ? n.z : f.z);
       if constexpr (kAcceleration) {
         if (j.has_armature) tau(i) = tau(i) + j.armature * (*qdd)(i);
       }
       if (i == 0) break;
       const V3 fp = to_parent(d, i, f);
-      n = d.moment[i - 1] + to_parent(d, i, n) + cross(d.origin[i], fp);
+      n = j.origin_zero ? d.moment[i - 1] + to_parent(d, i, n)
+                        : add_cross(d.moment[i - 1] + to_parent(d, i, n), d.origin[i], fp);
       f = d.force[i - 1] + fp;
     }
   }
