@@ -609,4 +609,42 @@ TEST(ChainValidation, ThinDiscOnTheTriangleBoundaryIsAccepted) {
   EXPECT_EQ(nldo::model::validate(desc), ChainError::kInertiaTriangleInequality);
 }
 
+// ---------------------------------------------------------------------------------------------
+// The constant DH trigonometry (detail::constant_sin_cos, libm-free): a twist or offset moved by
+// whole turns gives the same arm. Tolerance: the shifted angle alpha + 2 pi K is itself rounded
+// (<= 1/2 ulp of 1.9e5 rad = 1.5e-11), and the reduction subtracts 2 pi k with the double 2 pi
+// (its error 2.5e-16 times k <= 3e4 turns, 7.3e-12) and one more rounding (<= 2.9e-11): under
+// 1e-10 rad per angle. An entry of M or n moves by at most its scale (|M| <= 10 kg m^2,
+// |n| <= 100 N m here) times the angle error times the 12 angles: 1.2e-7 covers it; a wrong
+// quadrant or a lost turn shows up at >= 1e-2.
+TEST(SerialChainConstants, WholeTurnsOnTwistsAndOffsetsGiveTheSameArm) {
+  constexpr double kTwoPi = 6.28318530717958647692;
+  const ChainDescription<6> base = nldo::model::puma560_description();
+  const SerialChain<6, double> reference(base);
+  Sampler<6> sampler(base, 11U);
+  // 1 turn (the kernel's own reduction), 1e4 turns (6.3e4 rad) and 3e4 turns (1.9e5 rad: whole
+  // turns taken off first).
+  for (const double turns : {1.0, 1e4, 3e4}) {
+    ChainDescription<6> shifted = base;
+    for (auto& l : shifted.links) {
+      l.alpha += kTwoPi * turns;
+      l.theta -= kTwoPi * turns;
+    }
+    ASSERT_EQ(nldo::model::validate(shifted), ChainError::kNone);
+    const SerialChain<6, double> chain(shifted);
+    for (int s = 0; s < 20; ++s) {
+      const auto q = sampler.position(), qd = sampler.velocity();
+      const Eval<6> a = evaluate(reference, q, qd), b = evaluate(chain, q, qd);
+      EXPECT_LT(max_abs(a.M - b.M), 1.2e-7) << "turns " << turns;
+      EXPECT_LT(max_abs(a.n - b.n), 1.2e-7) << "turns " << turns;
+    }
+  }
+  // An absurd 1e15 rad twist still gives finite constants (the reduction ends).
+  ChainDescription<6> huge = base;
+  huge.links[2].alpha = 1e15;
+  const SerialChain<6, double> chain(huge);
+  const Eval<6> e = evaluate(chain, sampler.position(), sampler.velocity());
+  EXPECT_TRUE(e.M.allFinite() && e.n.allFinite());
+}
+
 }  // namespace

@@ -30,7 +30,6 @@
 // through ADL so Scalar may be double, float or nldo::fixed::Q<F>.
 #pragma once
 
-#include <cmath>
 #include <cstdint>
 
 #include "nldo/core/fused.hpp"
@@ -195,14 +194,23 @@ constexpr ChainError validate(const ChainDescription<N>& desc, int* bad_link = n
 namespace detail {
 
 // sin and cos of a constant DH angle (twist, offset), in double, the same on every target:
-// an exact reduction to |x| < 2 pi (fmod is exact), then the deterministic kernel of
-// core/trig.hpp with its reduction (the same operations as nldo::sin_cos there). libm's sin
-// and cos round differently on glibc and newlib, which would make the constants of a chain
-// with a general twist differ between the host and a Cortex-M build (and they cost the image
-// about 4 KiB of flash).
+// the deterministic kernel of core/trig.hpp with its reduction (the same operations as
+// nldo::sin_cos there, accurate for |x| <= 1e5 rad). libm's sin and cos round differently on
+// glibc and newlib, which would make the constants of a chain with a general twist differ
+// between the host and a Cortex-M build (and they cost the image about 4 KiB of flash).
 inline SinCosPair<double> constant_sin_cos(double x) {
   constexpr double kTwoPi = 6.28318530717958647692;
-  const double r0 = (x > -kTwoPi && x < kTwoPi) ? x : std::fmod(x, kTwoPi);
+  double r0 = x;
+  // Beyond 1e5 rad (no real DH table): whole turns off first, k = trunc(r0 / 2 pi) exact for
+  // |k| < 2^52; above that r0 - 2 pi (r0 / 2 pi) is exact and at least 2^40 times smaller, so
+  // the loop ends. NaN leaves it (and gives NaN, as libm would).
+  while (r0 == r0 && !(r0 >= -1e5 && r0 <= 1e5)) {
+    const double turns = r0 / kTwoPi;
+    const double k = (turns > -0x1p52 && turns < 0x1p52)
+                         ? static_cast<double>(static_cast<long long>(turns))
+                         : turns;
+    r0 = r0 - kTwoPi * k;
+  }
   const double t = r0 * 0.636619772367581343075535053490057448;  // 2 / pi
   const long n = static_cast<long>(t >= 0.0 ? t + 0.5 : t - 0.5);
   const double fn = static_cast<double>(n);
