@@ -4,10 +4,12 @@
 add_library(nldo_design_lib STATIC
   ${CMAKE_CURRENT_SOURCE_DIR}/design/robot.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/design/bounds.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/design/chain_fixed_point.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/design/design.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/design/linalg.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/design/lmi_csdp.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/design/output.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/design/sampled_rate.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/design/verify.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/design/verify_loop_2_4.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/design/verify_loop_5_7.cpp

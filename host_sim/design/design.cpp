@@ -64,6 +64,7 @@ const char* method_name(Method m) {
     case Method::kLmiMaxRate: return "lmi_max_rate";
     case Method::kLmiSampled: return "lmi_sampled";
     case Method::kGiven: return "given";
+    case Method::kSampledMaxRate: return "sampled_max_rate";
   }
   return "?";
 }
@@ -87,7 +88,8 @@ Spec read_spec(const std::string& text, const std::string& origin, const Robot& 
   else if (m == "lmi_max_rate") s.method = Method::kLmiMaxRate;
   else if (m == "lmi_sampled") s.method = Method::kLmiSampled;
   else if (m == "given") s.method = Method::kGiven;
-  else bad(origin, "method", "must be analytical, lmi_min_gain, lmi_max_rate, lmi_sampled or given");
+  else if (m == "sampled_max_rate") s.method = Method::kSampledMaxRate;
+  else bad(origin, "method", "must be analytical, lmi_min_gain, lmi_max_rate, lmi_sampled, given or sampled_max_rate");
   if (!j.contains("sample_period_s")) bad(origin, "sample_period_s", "missing");
   s.period_s = num(j, "sample_period_s", origin);
   if (!(s.period_s > 0.0 && s.period_s <= 1.0)) bad(origin, "sample_period_s", "must be in (0, 1] s (a period, not a rate in Hz)");
@@ -97,6 +99,7 @@ Spec read_spec(const std::string& text, const std::string& origin, const Robot& 
       bad(origin, "actuation_delay_periods", "must be 0 (zero-order hold) or 1 (CiA 402 CST, SYNC after the RPDOs)");
     s.actuation_delay_periods = static_cast<int>(delay);
   }
+  // sampled_max_rate maximises the sampled rate and refuses a maximum below beta.
   const bool needs_beta = s.method != Method::kLmiMaxRate && s.method != Method::kGiven;
   if (j.contains("beta")) s.beta = num(j, "beta", origin);
   else if (needs_beta) bad(origin, "beta", "missing (minimum convergence rate, 1/s)");
@@ -333,6 +336,13 @@ Result<Design> design_observer(const std::vector<std::unique_ptr<DynModel>>& mod
     d.y = spec.y_given;
     if (std::abs(linalg::determinant(d.y)) < 1e-300) return ToolError{"given Y is singular"};
     d.s = 0;
+  } else if (spec.method == Method::kSampledMaxRate) {
+    // Y = y I with the largest discrete-time certified rate (sampled_rate.cpp); (29) is then
+    // checked below as for a given Y.
+    const Result<double> y = sampled_max_rate_gain(spec, b, n, &d.lmi_solves);
+    if (!y) return y.error();
+    d.y = y.value() * MatrixXd::Identity(n, n);
+    d.s = 0;
   } else if (spec.method == Method::kLmiMinGain || spec.method == Method::kLmiSampled) {
     // Active-set (cutting-plane) loop for the sampled LMI: solve with a few samples, check all.
     std::vector<size_t> active;
@@ -419,7 +429,7 @@ Result<Design> design_observer(const std::vector<std::unique_ptr<DynModel>>& mod
   d.rate_verified = g_sampled / (2.0 * sigma2 * xn2);
   const double g_cert = std::max(g_uniform, g_sampled - ver.margin * xn2);
   d.rate_certified = g_cert / (2.0 * sigma2 * xn2);
-  if (spec.method == Method::kGiven) {
+  if (spec.method == Method::kGiven || spec.method == Method::kSampledMaxRate) {
     d.gamma_scalar = g_cert;
     d.rate_designed = d.rate_certified;
   }
@@ -499,6 +509,7 @@ void sampled_data_check(const std::vector<std::unique_ptr<DynModel>>& models, co
   const double g = d.y_norm / sigma1;
   const double c = 1.0 / sigma1 + 2.0 * g * zeta * xn2 + dt * g * g * zeta * xn2;
   d.rate_sampled_data = d.rate_certified - dt * c / (2.0 * sigma2 * xn2);
+  sampled_rate_certificate(spec, b, d);
 }
 
 Result<FixedPoint> fixed_point_analysis(const Robot& robot, const Spec& s, const Bounds& b, const Design& d) {
@@ -531,7 +542,42 @@ Result<FixedPoint> fixed_point_analysis(const Robot& robot, const Spec& s, const
   int F = static_cast<int>(std::floor(31.0 - std::log2(need)));
   if (std::ldexp(1.0, 31 - F) <= need) --F;
   F = std::min(F, 30);
-  if (F < 1) return ToolError{"fixed point: the ranges need more than 30 integer bits: no Q<F> fits int32"};
+  // A refusal names every quantity whose bound alone leaves no fractional bit: margin x bound
+  // >= 2^30.
+  std::ostringstream margin_os;
+  margin_os << s.fixed_point_margin;
+  const std::string margin_text = margin_os.str();
+  auto too_large = [&](const std::string& what, double bound, std::string& list) {
+    if (s.fixed_point_margin * bound >= std::ldexp(1.0, 30)) {
+      std::ostringstream os;
+      os << (list.empty() ? "" : ", ") << what << " <= " << bound;
+      list += os.str();
+    }
+  };
+  if (F < 1) {
+    std::string list;
+    for (const auto& it : f.items) too_large(it.name, it.bound, list);
+    return ToolError{"fixed point: the observer / CTC ranges need more than 30 integer bits (margin " +
+                     margin_text + "x): no Q<F> fits int32: " + list};
+  }
+  f.observer_frac_bits = F;
+  // A serial chain: the certificate of every CRBA / RNEA intermediate over the boxes.
+  f.chain = certify_chain_ranges(robot, s, F);
+  if (f.chain.present) {
+    if (f.chain.frac_bits < 1) {
+      std::string list;
+      for (const auto& it : f.chain.items) too_large(it.name, it.bound, list);
+      if (list.empty()) {
+        std::ostringstream os;
+        os << "an intermediate of CRBA / RNEA <= " << f.chain.max_magnitude;
+        list = os.str();
+      }
+      return ToolError{"fixed point: the chain's ranges over the workspace x velocity box cannot be met in int32 "
+                       "(margin " + margin_text + "x, range 2^30 at Q<1>): " + list +
+                       "; reduce the link masses, inertias or lengths, or the velocity box, or change the units"};
+    }
+    F = std::min(F, f.chain.frac_bits);
+  }
   f.frac_bits = F;
   f.range = std::ldexp(1.0, 31 - F);
   f.resolution = std::ldexp(1.0, -F);

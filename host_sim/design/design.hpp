@@ -82,7 +82,7 @@ std::vector<std::unique_ptr<DynModel>> make_models(const Robot& r, bool paramete
 const char* kind_name(RobotKind k);
 
 // ---------------------------------------------------------------------------------------------
-enum class Method { kAnalytical, kLmiMinGain, kLmiMaxRate, kLmiSampled, kGiven };
+enum class Method { kAnalytical, kLmiMinGain, kLmiMaxRate, kLmiSampled, kGiven, kSampledMaxRate };
 const char* method_name(Method m);
 
 struct Spec {
@@ -194,6 +194,21 @@ struct Design {
   // order dt^2 that the continuous (31) drops), so W_{k+1} <= (1 - 2 r dt) W_k with
   // r = (gamma - dt c) / (2 sigma2 ||X||^2), gamma the certified Gamma of (29).
   double rate_sampled_data = 0;
+  // Discrete-time Lyapunov certificate of the sampled error (sampled_rate.cpp; symmetric Y > 0).
+  // e+ = A(q) e, A = I - dt Y M^-1 (with one period of delay: xi = [e; e-], A = [[I, -dt L],
+  // [I, 0]], L = Y M^-1). The congruence by X^(1/2) turns Y M^-1 into S = Y^(1/2) M^-1 Y^(1/2),
+  // eig(S) in [mu_min, mu_max] = [lambda_min(Y)/sigma2, lambda_max(Y)/sigma1] for every q; a P
+  // of the form P2 (x) X (P2 of size 1, or 2 with the delay) commutes with the eigenvectors of
+  // S, so A' P A <= rho^2 P for all q holds iff the small LMI holds at mu_min and mu_max (it is
+  // affine in mu after a Schur complement). CSDP finds P2 for fixed rho, bisection the least
+  // rho: ||e_k||_P <= rho^k ||e_0||_P however q moves, i.e. the rate -ln(rho) / dt.
+  bool sl_valid = false;            // Y symmetric positive definite: the certificate applies
+  double sl_mu_min = 0, sl_mu_max = 0;
+  double sl_rho = 0;                // certified contraction per period in the P norm
+  double sl_spectral_lower = 0;     // max over the two vertices of rho(A2): no P can do better
+  MatrixXd sl_p2;                   // 1 x 1, or 2 x 2 with the delay (P = P2 (x) X)
+  int sl_lmi_solves = 0;
+  double rate_sampled_lmi = 0;      // -ln(sl_rho) / dt (negative: no guarantee)
 };
 
 // Closed-loop simulation of the designed observer (verify.cpp): the plant is the model itself
@@ -210,6 +225,12 @@ struct VerifyOptions {
 struct VerifyResult {
   double rate_certified = 0;   // continuous-time guarantee of the design
   double rate_sampled = 0;     // discrete-time guarantee used by the envelope
+  double rate_sampled_lmi = 0; // discrete-time Lyapunov (P) guarantee, Design::rate_sampled_lmi
+  bool w_envelope = false;     // the W envelope was checked (rate_sampled > 0)
+  bool p_envelope = false;     // the P envelope was checked (rate_sampled_lmi > 0)
+  double envelope_excess_p = 0;  // max_k (||e_k||_P - envp_k) / ||e_0||_P; <= 0: inside
+  double rate_measured_p = 0;  // least-squares slope of -ln ||e||_P over the decay window
+  double floor_p = 0;          // asymptotic ||e||_P floor of the P envelope
   double rate_measured = 0;    // least-squares slope of -ln sqrt(W) over the decay window
   double rate_worst = 0;       // min over the window (t >= 0.05 s) of -ln(sqrt(W_k / W_0)) / t_k
   double error_rate_measured = 0;  // the same fit for ||tau_d - tau_d^||
@@ -228,12 +249,29 @@ Result<VerifyResult> verify_in_simulation(const std::vector<std::unique_ptr<DynM
                                           const VerifyOptions& o);
 std::string verify_text(const Spec& s, const Design& d, const VerifyResult& v);
 
+// The chain range certificate (chain_fixed_point.cpp): nldo::analysis::certify_chain over the
+// spec's workspace x velocity box, split into splits^N sub-boxes, at the finest Q<F> (F <= the
+// observer's) whose range holds margin x every value the chain's CRBA / RNEA code forms.
+struct ChainRanges {
+  struct Item { std::string name; double bound; };
+  bool present = false;  // the robot is a SerialChain
+  int splits = 0;
+  long boxes = 0;
+  int frac_bits = 0;     // 0: no Q<F> of int32 holds the ranges (items are at F = 1)
+  std::vector<Item> items;  // trig, origins, composites, link force / moment, M^, N^
+  double max_magnitude = 0;  // every value formed, rounding error included
+  double mass_matrix_err_lsb = 0, nonlinear_effects_err_lsb = 0;
+};
+ChainRanges certify_chain_ranges(const Robot& robot, const Spec& spec, int max_frac_bits);
+
 struct FixedPoint {
   struct Item { std::string name; double bound; };
   std::vector<Item> items;
   double max_bound = 0;
-  int frac_bits = 0;
+  int observer_frac_bits = 0;  // the finest F the observer / CTC ranges allow
+  int frac_bits = 0;           // the format: min(observer, chain certificate)
   double range = 0, resolution = 0;
+  ChainRanges chain;
 };
 
 // Designs Y for the spec from the bounds; an error when infeasible.
@@ -243,10 +281,16 @@ Result<Design> design_observer(const std::vector<std::unique_ptr<DynModel>>& mod
 double min_29(const MatrixXd& x, const std::vector<MatrixXd>& samples);
 void sampled_data_check(const std::vector<std::unique_ptr<DynModel>>& models, const Spec& spec,
                         const Bounds& b, Design& d);
+// The discrete-time certificate of Design::rate_sampled_lmi (called by sampled_data_check).
+void sampled_rate_certificate(const Spec& spec, const Bounds& b, Design& d);
+// Method::kSampledMaxRate: Y = y I with the largest certified sampled rate (y <= nu if given).
+Result<double> sampled_max_rate_gain(const Spec& spec, const Bounds& b, int n, int* lmi_solves);
 Result<FixedPoint> fixed_point_analysis(const Robot& robot, const Spec& spec, const Bounds& b, const Design& d);
 
 std::string report_text(const Robot& r, const Spec& s, const Bounds& b, const Design& d, const FixedPoint& f);
-std::string report_json(const Robot& r, const Spec& s, const Bounds& b, const Design& d, const FixedPoint& f);
+// `v`: the simulation check's result, when it ran (--verify).
+std::string report_json(const Robot& r, const Spec& s, const Bounds& b, const Design& d, const FixedPoint& f,
+                        const VerifyResult* v = nullptr);
 std::string generate_header(const Robot& r, const Spec& s, const Bounds& b, const Design& d,
                             const FixedPoint& f, const std::string& ns);
 

@@ -110,15 +110,43 @@ std::string report_text(const Robot& r, const Spec& s, const Bounds& b, const De
     << "; worst multiplier 1 - dt lambda = " << d.sd_multiplier << ", spectral radius " << d.sd_spectral_radius
     << " -> " << (d.sd_ok ? "STABLE" : "UNSTABLE") << "\n";
   o << "  guaranteed rate of the sampled observer (forward Euler, O(dt^2) terms of W bounded): "
-    << d.rate_sampled_data << " /s\n\n";
+    << d.rate_sampled_data << " /s\n";
+  if (d.sl_valid) {
+    o << "  discrete-time Lyapunov certificate (A' P A <= rho^2 P for every M^ in the boxes, P = P2 (x) X,\n"
+         "  eig(Y M^-1) in [" << d.sl_mu_min << ", " << d.sl_mu_max << "], " << d.sl_lmi_solves << " CSDP solves): rho = "
+      << std::setprecision(9) << d.sl_rho << std::setprecision(6) << " (vertex spectral radius " << std::setprecision(9)
+      << d.sl_spectral_lower << std::setprecision(6) << "), guaranteed sampled rate " << d.rate_sampled_lmi << " /s\n";
+  } else {
+    o << "  discrete-time Lyapunov certificate: not applicable (Y not symmetric positive definite)\n";
+  }
+  o << "  rates (1/s): continuous certified " << d.rate_certified << ", sampled (W bound) " << d.rate_sampled_data
+    << ", sampled (discrete Lyapunov) " << d.rate_sampled_lmi << "\n\n";
   o << "Fixed point (int32 Q<F>, margin " << s.fixed_point_margin << "x):\n";
   for (const auto& it : f.items) o << "  " << std::left << std::setw(44) << it.name << " <= " << it.bound << "\n";
+  if (f.chain.present) {
+    const double lsb = f.resolution;
+    o << "  observer / CTC ranges allow Q<" << f.observer_frac_bits << ">\n";
+    o << "  chain range certificate (CRBA / RNEA on interval + rounding-error scalars over the workspace x\n"
+         "  velocity box, " << f.chain.boxes << " sub-boxes): every value formed <= " << f.chain.max_magnitude
+      << " -> Q<" << f.chain.frac_bits << "> (with margin " << s.fixed_point_margin << "x)\n";
+    o << "    " << std::left << std::setw(26) << "quantity" << std::setw(14) << "bound" << std::setw(10) << "bits"
+      << "LSB / bound\n";
+    for (const auto& it : f.chain.items)
+      o << "    " << std::left << std::setw(26) << it.name << std::setw(14) << it.bound << std::setw(10)
+        << (it.bound > 0 ? std::log2(it.bound / lsb) : 0.0) << (it.bound > 0 ? lsb / it.bound : 0.0) << "\n";
+    const double sigma1 = s.use_margin ? b.sigma1.bound : b.sigma1.sampled;
+    o << "    rounding error at Q<" << f.frac_bits << ">: M^ <= " << f.chain.mass_matrix_err_lsb << " LSB ("
+      << f.chain.mass_matrix_err_lsb * lsb << ", " << f.chain.mass_matrix_err_lsb * lsb / sigma1
+      << " of sigma1), N^ <= " << f.chain.nonlinear_effects_err_lsb << " LSB ("
+      << f.chain.nonlinear_effects_err_lsb * lsb << " N.m)\n";
+  }
   o << "  -> Q<" << f.frac_bits << ">: range +-" << f.range << ", resolution of tau_d^ 2^-" << f.frac_bits
     << " = " << f.resolution << " N.m (N for prismatic joints)\n";
   return o.str();
 }
 
-std::string report_json(const Robot& r, const Spec& s, const Bounds& b, const Design& d, const FixedPoint& f) {
+std::string report_json(const Robot& r, const Spec& s, const Bounds& b, const Design& d, const FixedPoint& f,
+                        const VerifyResult* v) {
   json j;
   j["robot"] = r.name;
   j["model"] = kind_name(r.kind);
@@ -148,11 +176,46 @@ std::string report_json(const Robot& r, const Spec& s, const Bounds& b, const De
                        {"limit_over_dt", d.sd_limit},
                        {"dt_lambda", s.period_s * d.sd_bound}, {"margin", d.sd_dt_lambda_limit - s.period_s * d.sd_bound},
                        {"worst_multiplier", d.sd_multiplier}, {"spectral_radius", d.sd_spectral_radius},
-                       {"stable", d.sd_ok}, {"rate_sampled_data", d.rate_sampled_data}};
+                       {"stable", d.sd_ok}, {"rate_sampled_data", d.rate_sampled_data},
+                       {"lyapunov", {{"applicable", d.sl_valid}, {"mu_min", d.sl_mu_min}, {"mu_max", d.sl_mu_max},
+                                     {"rho", d.sl_rho}, {"vertex_spectral_radius", d.sl_spectral_lower},
+                                     {"P2", to_json(d.sl_p2)}, {"csdp_solves", d.sl_lmi_solves},
+                                     {"rate", d.rate_sampled_lmi}}}};
+  j["rates"] = {{"continuous_certified", d.rate_certified}, {"sampled_w_bound", d.rate_sampled_data},
+                {"sampled_lyapunov", d.rate_sampled_lmi}};
+  if (v != nullptr) {
+    j["rates"]["measured_sqrt_w"] = v->rate_measured;
+    j["rates"]["measured_sqrt_w_worst"] = v->rate_worst;
+    j["rates"]["measured_error"] = v->error_rate_measured;
+    j["rates"]["measured_p_norm"] = v->rate_measured_p;
+    j["verification"] = {{"duration_s", v->duration_s}, {"samples", v->samples}, {"window_samples", v->window_samples},
+                         {"w_envelope", v->w_envelope}, {"envelope_excess", v->envelope_excess},
+                         {"p_envelope", v->p_envelope}, {"envelope_excess_p", v->envelope_excess_p},
+                         {"floor", v->floor}, {"floor_p", v->floor_p}, {"error0", v->error0},
+                         {"error_final", v->error_final}, {"max_velocity_ratio", v->max_velocity_ratio},
+                         {"in_workspace", v->in_workspace}, {"faults", v->faults}};
+  }
   json items = json::array();
   for (const auto& it : f.items) items.push_back({{"quantity", it.name}, {"bound", it.bound}});
   j["fixed_point"] = {{"items", items}, {"max_bound", f.max_bound}, {"margin", s.fixed_point_margin},
-                      {"frac_bits", f.frac_bits}, {"range", f.range}, {"resolution", f.resolution}};
+                      {"frac_bits", f.frac_bits}, {"range", f.range}, {"resolution", f.resolution},
+                      {"observer_frac_bits", f.observer_frac_bits}};
+  if (f.chain.present) {
+    const double sigma1 = s.use_margin ? b.sigma1.bound : b.sigma1.sampled;
+    json ci = json::array();
+    for (const auto& it : f.chain.items)
+      ci.push_back({{"quantity", it.name}, {"bound", it.bound}, {"lsb", f.resolution},
+                    {"bits", it.bound > 0 ? std::log2(it.bound / f.resolution) : 0.0},
+                    {"relative_lsb", it.bound > 0 ? f.resolution / it.bound : 0.0}});
+    j["fixed_point"]["chain_certificate"] = {
+        {"frac_bits", f.chain.frac_bits}, {"splits", f.chain.splits}, {"boxes", f.chain.boxes},
+        {"max_magnitude", f.chain.max_magnitude}, {"items", ci},
+        {"mass_matrix_error_lsb", f.chain.mass_matrix_err_lsb},
+        {"mass_matrix_error", f.chain.mass_matrix_err_lsb * f.resolution},
+        {"mass_matrix_error_over_sigma1", f.chain.mass_matrix_err_lsb * f.resolution / sigma1},
+        {"nonlinear_effects_error_lsb", f.chain.nonlinear_effects_err_lsb},
+        {"nonlinear_effects_error", f.chain.nonlinear_effects_err_lsb * f.resolution}};
+  }
   return j.dump(2) + "\n";
 }
 
@@ -319,7 +382,7 @@ Result<Spec> load_command_line_spec(const CommandLine& c, const Robot& robot) {
 }
 
 // Exit code 0 (designed, files written), 2 (an error: `fail`), 3 (sampled-data check refused
-// the design), 4 (verification failed).
+// the design), 4 (verification failed), 5 (the fixed-point ranges cannot be met in int32).
 template <class Fail>
 int design_and_report(const CommandLine& c, std::string& out, std::string& err, const Fail& fail) {
   const Result<Robot> loaded = load_command_line_robot(c);
@@ -340,13 +403,23 @@ int design_and_report(const CommandLine& c, std::string& out, std::string& err, 
   Design& d = designed.value();
   sampled_data_check(models, spec, b, d);
   const Result<FixedPoint> ranged = fixed_point_analysis(robot, spec, b, d);
-  if (!ranged) return fail(ranged.error());
+  if (!ranged) {
+    err += "nldo_design: REFUSED: " + ranged.error().message + "\n";
+    return 5;
+  }
   const FixedPoint& f = ranged.value();
   if (!c.quiet) out = report_text(robot, spec, b, d, f);
-  if (!c.json_path.empty()) {
+  auto write_json = [&](const VerifyResult* v) {
+    if (c.json_path.empty()) return true;
     std::ofstream jf(c.json_path);
-    if (!jf) return fail(ToolError{c.json_path + ": cannot write"});
-    jf << report_json(robot, spec, b, d, f);
+    if (!jf) return false;
+    jf << report_json(robot, spec, b, d, f, v);
+    return static_cast<bool>(jf);
+  };
+  // Without --verify the JSON is written before the sampled-data verdict (a refused design's
+  // numbers are still reported); with it, after the simulation, which it then includes.
+  if (!c.verify || !d.sd_ok) {
+    if (!write_json(nullptr)) return fail(ToolError{c.json_path + ": cannot write"});
   }
   if (!d.sd_ok) {
     std::ostringstream os;
@@ -364,7 +437,9 @@ int design_and_report(const CommandLine& c, std::string& out, std::string& err, 
     if (!verified) return fail(verified.error());
     const VerifyResult& v = verified.value();
     if (!c.quiet) out += "\n" + verify_text(spec, d, v);
-    if (!(v.envelope_excess <= 0.0) || !v.in_workspace || v.max_velocity_ratio > 1.0 || v.faults != 0) {
+    if (!write_json(&v)) return fail(ToolError{c.json_path + ": cannot write"});
+    if (!(v.envelope_excess <= 0.0) || !(v.envelope_excess_p <= 0.0) || !v.in_workspace ||
+        v.max_velocity_ratio > 1.0 || v.faults != 0) {
       err += "nldo_design: verification FAILED (envelope, boxes or controller faults; see the report)\n";
       return 4;
     }
@@ -388,6 +463,8 @@ int run(int argc, const char* const* argv, std::string& out, std::string& err) {
       "  --verify: closed-loop simulation of the design (plant RK4 at K substeps per sample, default 10)\n"
       "            printing the measured convergence rate next to the designed one; exit 4 if the\n"
       "            Lyapunov envelope is violated or the run leaves the design's boxes.\n"
+      "  exit codes: 0 designed, 2 error, 3 unstable at the sampled rate, 4 verification failed,\n"
+      "            5 the fixed-point ranges cannot be met in int32 (the message names the quantity).\n"
       "  --actuation-delay 1: one whole period from sample to torque (CiA 402 CST, SYNC after the\n"
       "            RPDOs): the sampled-data check needs dt lambda_max(Y M^-1) < 1 instead of 2.\n";
   const auto fail = [&err](const ToolError& e) {

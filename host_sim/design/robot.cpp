@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "chain_description.hpp"
 #include "design.hpp"
 #include "failure.hpp"
 #include "nldo/core/constants.hpp"
@@ -117,31 +118,6 @@ class ChainModel final : public DynModel {
   Chain c_;
   mutable typename Chain::Data d_{};
 };
-
-template <int N>
-nldo::model::ChainDescription<N> chain_description(const Robot& r) {
-  nldo::model::ChainDescription<N> d{};
-  d.gravity = nldo::model::Vector3d{r.gravity[0], r.gravity[1], r.gravity[2]};
-  for (int i = 0; i < N; ++i) {
-    const ChainLinkJson& l = r.links[static_cast<size_t>(i)];
-    nldo::model::LinkDescription& o = d.links[i];
-    o.alpha = l.alpha;
-    o.a = l.a;
-    o.theta = l.theta;
-    o.d = l.d;
-    o.type = l.prismatic ? nldo::JointType::kPrismatic : nldo::JointType::kRevolute;
-    o.axis_sign = l.axis_sign;
-    o.mass = l.mass;
-    o.com = nldo::model::Vector3d{l.com[0], l.com[1], l.com[2]};
-    o.inertia = nldo::model::InertiaTensor{l.inertia[0], l.inertia[1], l.inertia[2],
-                                           l.inertia[3], l.inertia[4], l.inertia[5]};
-    o.position_min = r.q_min(i);
-    o.position_max = r.q_max(i);
-    o.velocity_max = r.qd_max(i);
-    o.armature = l.armature;
-  }
-  return d;
-}
 
 template <int N>
 std::unique_ptr<DynModel> make_chain(const Robot& r) {

@@ -39,8 +39,19 @@ std::string verify_text(const Spec& s, const Design& d, const VerifyResult& v) {
     << " samples\n";
   o << "  ||e|| " << v.error0 << " -> " << v.error_final << " N.m; sqrt(W) " << v.sqrt_w0 << " -> "
     << v.sqrt_w_final << " (floor " << v.floor << ", max residual " << v.max_residual << ")\n";
-  o << "  envelope sqrt(W_k) <= env_k: max excess " << v.envelope_excess << " of sqrt(W0) -> "
-    << (v.envelope_excess <= 0.0 ? "INSIDE" : "VIOLATED") << "; boxes: max |qd|/qd_max " << v.max_velocity_ratio
+  o << "  rates (1/s) side by side: continuous certified " << v.rate_certified << ", sampled (W bound) "
+    << v.rate_sampled << ", sampled (discrete Lyapunov) " << v.rate_sampled_lmi << " | measured sqrt(W) "
+    << v.rate_measured << ", ||e||_X " << v.rate_measured_p << "\n";
+  if (v.p_envelope)
+    o << "  envelope ||e_k||_X <= envp_k (rho = " << std::setprecision(9) << d.sl_rho << std::setprecision(5)
+      << "): max excess " << v.envelope_excess_p << " of ||e0||_X (floor " << v.floor_p << ") -> "
+      << (v.envelope_excess_p <= 0.0 ? "INSIDE" : "VIOLATED") << "\n";
+  o << "  envelope sqrt(W_k) <= env_k: ";
+  if (v.w_envelope)
+    o << "max excess " << v.envelope_excess << " of sqrt(W0) -> " << (v.envelope_excess <= 0.0 ? "INSIDE" : "VIOLATED");
+  else
+    o << "not checked (the W bound's sampled rate is not positive)";
+  o << "; boxes: max |qd|/qd_max " << v.max_velocity_ratio
     << ", workspace " << (v.in_workspace ? "kept" : "LEFT") << ", faults " << v.faults << "\n";
   return o.str();
 }

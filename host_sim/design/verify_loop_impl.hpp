@@ -14,6 +14,9 @@
 // so sqrt(W_k) <= env_k with env_0 = sqrt(W_0), env_{k+1} = rho env_k + sqrt(sigma2)||X|| ||r_k||.
 // This holds while (q, qd) stay inside the boxes the bounds were computed on; that is checked at
 // every RK4 stage and reported.
+// Second envelope, from the discrete-time Lyapunov certificate (Design::rate_sampled_lmi; no
+// delay here, so P = p X): ||A_k||_X <= rho for every M_k in the boxes, hence
+//   ||e_{k+1}||_X <= rho ||e_k||_X + ||r_k||_X,  ||v||_X = sqrt(v' X v).
 //
 // The definition of closed_loop<N>; verify_loop_2_4.cpp and verify_loop_5_7.cpp instantiate it
 // (the core's controller for six sizes is the tool's heaviest code to compile).
@@ -83,8 +86,11 @@ Result<VerifyResult> closed_loop(const DynModel& plant_model, const Robot& robot
   VerifyResult v;
   v.rate_certified = design.rate_certified;
   v.rate_sampled = design.rate_sampled_data;
-  if (!(v.rate_sampled > 0.0))
-    return ToolError{"verify: the sampled-data guaranteed rate is not positive: no envelope to check"};
+  v.rate_sampled_lmi = design.rate_sampled_lmi;
+  v.w_envelope = v.rate_sampled > 0.0;
+  v.p_envelope = design.sl_valid && design.rate_sampled_lmi > 0.0 && design.sl_rho < 1.0;
+  if (!v.w_envelope && !v.p_envelope)
+    return ToolError{"verify: neither sampled-data guaranteed rate is positive: no envelope to check"};
   v.duration_s = opt.duration_s > 0 ? opt.duration_s : std::clamp(8.0 / spec.beta, 1.5, 5.0);
 
   Adapter model{&plant_model};
@@ -137,12 +143,14 @@ Result<VerifyResult> closed_loop(const DynModel& plant_model, const Robot& robot
   const MatrixXd x = design.x;
   const double x_norm = spectral_norm(x);
   const double rho = std::sqrt(std::max(0.0, 1.0 - 2.0 * v.rate_sampled * dt));
+  const double rho_p = design.sl_rho;
+  auto x_norm_of = [&x](const VectorXd& e) { return std::sqrt(std::max(0.0, e.dot(x * e))); };
   const double gain = std::sqrt(sigma2) * x_norm;
   const nldo::control::Reference<double, N> r0 = reference(0.0);
   Vector q = r0.q, qd = r0.qd;
   const long steps = static_cast<long>(v.duration_s / dt + 0.5);
-  std::vector<double> ts, sw, se;  // time, sqrt(W), ||e||
-  double env = 0, max_forcing = 0;
+  std::vector<double> ts, sw, se, sp;  // time, sqrt(W), ||e||, ||e||_X
+  double env = 0, max_forcing = 0, env_p = 0, max_forcing_p = 0, e0_p = 0;
   const double h = dt / opt.substeps;
   for (long k = 0; k <= steps; ++k) {
     const double t = static_cast<double>(k) * dt;
@@ -152,13 +160,18 @@ Result<VerifyResult> closed_loop(const DynModel& plant_model, const Robot& robot
     plant_model.mass(q, m);
     const VectorXd xe = x * e;
     const double sqrt_w = std::sqrt(std::max(0.0, xe.dot(m * xe)));
+    const double e_p = x_norm_of(e);
     if (k == 0) {
       env = sqrt_w;
       v.sqrt_w0 = sqrt_w;
       v.error0 = e.norm();
+      env_p = e_p;
+      e0_p = e_p;
     }
     // k = 0 gives exactly 0 (the envelope starts at sqrt(W_0)); > 0 anywhere is a violation.
-    v.envelope_excess = std::max(v.envelope_excess, (sqrt_w - env) / v.sqrt_w0);
+    if (v.w_envelope) v.envelope_excess = std::max(v.envelope_excess, (sqrt_w - env) / v.sqrt_w0);
+    if (v.p_envelope) v.envelope_excess_p = std::max(v.envelope_excess_p, (e_p - env_p) / e0_p);
+    sp.push_back(e_p);
     ts.push_back(t);
     sw.push_back(sqrt_w);
     se.push_back(e.norm());
@@ -184,25 +197,31 @@ Result<VerifyResult> closed_loop(const DynModel& plant_model, const Robot& robot
     v.max_residual = std::max(v.max_residual, residual.norm());
     max_forcing = std::max(max_forcing, gain * residual.norm());
     env = rho * env + gain * residual.norm();
+    max_forcing_p = std::max(max_forcing_p, x_norm_of(residual));
+    env_p = rho_p * env_p + x_norm_of(residual);
   }
   v.samples = static_cast<long>(ts.size());
   v.sqrt_w_final = sw.back();
   v.error_final = se.back();
-  v.floor = max_forcing / (1.0 - rho);
-  // Decay window: from t = 0 while sqrt(W) is above 10x the floor (and 1e-9 of the start, the
-  // double-precision noise of the estimate).
-  std::vector<double> wt, wy, wey;
+  v.floor = v.w_envelope ? max_forcing / (1.0 - rho) : 0.0;
+  v.floor_p = v.p_envelope ? max_forcing_p / (1.0 - rho_p) : 0.0;
+  // Decay window: from t = 0 while the envelope's norm is above 10x its floor (and 1e-9 of the
+  // start, the double-precision noise of the estimate): sqrt(W) when the W envelope exists.
+  std::vector<double> wt, wy, wey, wpy;
   v.rate_worst = 1e300;
-  const double stop = std::max(10.0 * v.floor, 1e-9 * v.sqrt_w0);
-  for (size_t i = 0; i < ts.size() && sw[i] > stop; ++i) {
+  const bool by_w = v.w_envelope;
+  const double stop = by_w ? std::max(10.0 * v.floor, 1e-9 * v.sqrt_w0) : std::max(10.0 * v.floor_p, 1e-9 * e0_p);
+  for (size_t i = 0; i < ts.size() && (by_w ? sw[i] : sp[i]) > stop; ++i) {
     wt.push_back(ts[i]);
     wy.push_back(-std::log(sw[i] / v.sqrt_w0));
     wey.push_back(-std::log(se[i] / v.error0));
+    wpy.push_back(-std::log(sp[i] / e0_p));
     if (ts[i] >= 0.05) v.rate_worst = std::min(v.rate_worst, wy.back() / ts[i]);
   }
   v.window_samples = static_cast<long>(wt.size());
   v.rate_measured = slope(wt, wy);
   v.error_rate_measured = slope(wt, wey);
+  v.rate_measured_p = slope(wt, wpy);
   if (v.rate_worst > 1e299) v.rate_worst = 0.0;
   return v;
 }

@@ -2,7 +2,7 @@
 if(NOT TARGET nldo_design_lib)
   return()
 endif()
-add_executable(test_design test_design.cpp test_design_sim.cpp)
+add_executable(test_design test_design.cpp test_design_sim.cpp test_design_chain.cpp)
 target_link_libraries(test_design PRIVATE nldo_design_lib GTest::gtest GTest::gtest_main)
 target_compile_definitions(test_design PRIVATE
   NLDO_DESIGN_ROBOTS="${NLDO_DESIGN_ROBOTS}" NLDO_DESIGN_SPECS="${NLDO_DESIGN_SPECS}"

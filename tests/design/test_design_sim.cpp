@@ -138,12 +138,13 @@ const Case& puma() {
 }
 
 void print(const Case& c, const VerifyResult& v) {
-  std::printf("%s: sigma1 %.4g sigma2 %.4g zeta %.4g | ||Y|| %.4g, rate certified %.4g, sampled-data %.4g |"
-              " dt*lambda %.4g | measured %.4g (worst %.4g, ||e|| %.4g) /s, envelope excess %.3g, "
-              "|qd|/qdmax %.3f\n",
+  std::printf("%s: sigma1 %.4g sigma2 %.4g zeta %.4g | ||Y|| %.4g, rate certified %.4g, sampled-data %.4g,"
+              " sampled Lyapunov %.4g | dt*lambda %.4g | measured %.4g (worst %.4g, ||e|| %.4g, ||e||_X %.4g) /s,"
+              " envelope excess %.3g (P: %.3g), |qd|/qdmax %.3f\n",
               c.robot.name.c_str(), c.b.sigma1.bound, c.b.sigma2.bound, c.b.zeta.bound, c.d.y_norm,
-              c.d.rate_certified, c.d.rate_sampled_data, c.spec.period_s * c.d.sd_bound, v.rate_measured,
-              v.rate_worst, v.error_rate_measured, v.envelope_excess, v.max_velocity_ratio);
+              c.d.rate_certified, c.d.rate_sampled_data, c.d.rate_sampled_lmi, c.spec.period_s * c.d.sd_bound,
+              v.rate_measured, v.rate_worst, v.error_rate_measured, v.rate_measured_p, v.envelope_excess,
+              v.envelope_excess_p, v.max_velocity_ratio);
 }
 
 // The claims checked for both arms:
@@ -155,7 +156,10 @@ void print(const Case& c, const VerifyResult& v) {
 //   first sample is exactly 0);
 // - the fitted decay rate of sqrt(W) and the worst running rate are >= beta (the guarantee is a
 //   lower bound: the fit may be faster, never slower);
-// - the run stayed in the boxes the bounds hold on (else the envelope would prove nothing).
+// - the run stayed in the boxes the bounds hold on (else the envelope would prove nothing);
+// - the discrete-time Lyapunov rate is at least beta (1 kHz keeps the requested rate), the
+//   ||e||_X envelope holds (a theorem for this loop, as the W one) and the fitted decay of
+//   ||e||_X is no slower than that certified rate.
 void expect_verified(const Case& c, const VerifyResult& v) {
   EXPECT_TRUE(c.d.sd_ok);
   EXPECT_GE(c.d.rate_certified, c.spec.beta * (1 - 1e-6));
@@ -170,6 +174,10 @@ void expect_verified(const Case& c, const VerifyResult& v) {
   EXPECT_TRUE(v.in_workspace);
   EXPECT_LE(v.max_velocity_ratio, 1.0);
   EXPECT_EQ(v.faults, 0u);
+  EXPECT_GE(c.d.rate_sampled_lmi, c.spec.beta);
+  EXPECT_TRUE(v.p_envelope);
+  EXPECT_LE(v.envelope_excess_p, 0.0);
+  EXPECT_GE(v.rate_measured_p, c.d.rate_sampled_lmi);
 }
 
 TEST(DesignVerified, Puma560WithDrivesAt1kHz) {
