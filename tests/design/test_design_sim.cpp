@@ -326,6 +326,29 @@ TEST(DesignUrdf, ChainsErrorsAndFixedMerging) {
   EXPECT_NE(urdf_error("<robot name=\"x\"><oops/></robot").find("not a valid URDF"), std::string::npos);
 }
 
+// A URDF import is a SerialChain like the DH files: the fixed-point analysis certifies it.
+TEST(DesignUrdf, ImportedChainGetsTheChainRangeCertificate) {
+#ifndef NLDO_DESIGN_HAVE_URDF
+  GTEST_SKIP() << "built without urdfdom";
+#endif
+  const Robot r = robot_from_urdf(two_link("revolute", "fixed"), "t.urdf", "base", "l2", Eigen::Vector3d(0, 0, -9.81))
+                      .value();
+  const std::string text = R"({"method": "analytical", "beta": 1, "sample_period_s": 0.001, "grid_points": 400})";
+  const Spec s = parse_spec(text, "spec.json", r).value();
+  const auto models = make_models(r, false);
+  const Bounds b = compute_bounds(models, s.q_min, s.q_max, s.qd_max, s.grid_points).value();
+  const Design d = design_observer(models, r, s, b).value();
+  const FixedPoint f = fixed_point_analysis(r, s, b, d).value();
+  ASSERT_TRUE(f.chain.present);
+  EXPECT_EQ(f.chain.boxes, 9);  // 3^2 sub-boxes
+  EXPECT_GE(f.chain.frac_bits, 1);
+  EXPECT_EQ(f.frac_bits, std::min(f.observer_frac_bits, f.chain.frac_bits));
+  // The chosen format holds margin x every value the chain forms.
+  EXPECT_LT(s.fixed_point_margin * f.chain.max_magnitude, std::ldexp(1.0, 31 - f.chain.frac_bits));
+  // Link 1's composite mass is the merged 1.5 kg plus link 2's 0.8 kg (exact in the box).
+  EXPECT_GE(f.chain.items[2].bound, 2.3 * (1 - 1e-15));
+}
+
 TEST(DesignUrdf, RobotFileMustGiveLimitsOfContinuousJoints) {
 #ifndef NLDO_DESIGN_HAVE_URDF
   GTEST_SKIP() << "built without urdfdom";
