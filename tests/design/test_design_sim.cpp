@@ -138,12 +138,13 @@ const Case& puma() {
 }
 
 void print(const Case& c, const VerifyResult& v) {
-  std::printf("%s: sigma1 %.4g sigma2 %.4g zeta %.4g | ||Y|| %.4g, rate certified %.4g, sampled-data %.4g |"
-              " dt*lambda %.4g | measured %.4g (worst %.4g, ||e|| %.4g) /s, envelope excess %.3g, "
-              "|qd|/qdmax %.3f\n",
+  std::printf("%s: sigma1 %.4g sigma2 %.4g zeta %.4g | ||Y|| %.4g, rate certified %.4g, sampled-data %.4g,"
+              " sampled Lyapunov %.4g | dt*lambda %.4g | measured %.4g (worst %.4g, ||e|| %.4g, ||e||_X %.4g) /s,"
+              " envelope excess %.3g (P: %.3g), |qd|/qdmax %.3f\n",
               c.robot.name.c_str(), c.b.sigma1.bound, c.b.sigma2.bound, c.b.zeta.bound, c.d.y_norm,
-              c.d.rate_certified, c.d.rate_sampled_data, c.spec.period_s * c.d.sd_bound, v.rate_measured,
-              v.rate_worst, v.error_rate_measured, v.envelope_excess, v.max_velocity_ratio);
+              c.d.rate_certified, c.d.rate_sampled_data, c.d.rate_sampled_lmi, c.spec.period_s * c.d.sd_bound,
+              v.rate_measured, v.rate_worst, v.error_rate_measured, v.rate_measured_p, v.envelope_excess,
+              v.envelope_excess_p, v.max_velocity_ratio);
 }
 
 // The claims checked for both arms:
@@ -155,7 +156,10 @@ void print(const Case& c, const VerifyResult& v) {
 //   first sample is exactly 0);
 // - the fitted decay rate of sqrt(W) and the worst running rate are >= beta (the guarantee is a
 //   lower bound: the fit may be faster, never slower);
-// - the run stayed in the boxes the bounds hold on (else the envelope would prove nothing).
+// - the run stayed in the boxes the bounds hold on (else the envelope would prove nothing);
+// - the discrete-time Lyapunov rate is at least beta (1 kHz keeps the requested rate), the
+//   ||e||_X envelope holds (a theorem for this loop, as the W one) and the fitted decay of
+//   ||e||_X is no slower than that certified rate.
 void expect_verified(const Case& c, const VerifyResult& v) {
   EXPECT_TRUE(c.d.sd_ok);
   EXPECT_GE(c.d.rate_certified, c.spec.beta * (1 - 1e-6));
@@ -170,6 +174,10 @@ void expect_verified(const Case& c, const VerifyResult& v) {
   EXPECT_TRUE(v.in_workspace);
   EXPECT_LE(v.max_velocity_ratio, 1.0);
   EXPECT_EQ(v.faults, 0u);
+  EXPECT_GE(c.d.rate_sampled_lmi, c.spec.beta);
+  EXPECT_TRUE(v.p_envelope);
+  EXPECT_LE(v.envelope_excess_p, 0.0);
+  EXPECT_GE(v.rate_measured_p, c.d.rate_sampled_lmi);
 }
 
 TEST(DesignVerified, Puma560WithDrivesAt1kHz) {
@@ -316,6 +324,29 @@ TEST(DesignUrdf, ChainsErrorsAndFixedMerging) {
             std::string::npos);
   EXPECT_NE(urdf_error(two_link("revolute", "fixed"), "l2", "l1").find("is not below base link"), std::string::npos);
   EXPECT_NE(urdf_error("<robot name=\"x\"><oops/></robot").find("not a valid URDF"), std::string::npos);
+}
+
+// A URDF import is a SerialChain like the DH files: the fixed-point analysis certifies it.
+TEST(DesignUrdf, ImportedChainGetsTheChainRangeCertificate) {
+#ifndef NLDO_DESIGN_HAVE_URDF
+  GTEST_SKIP() << "built without urdfdom";
+#endif
+  const Robot r = robot_from_urdf(two_link("revolute", "fixed"), "t.urdf", "base", "l2", Eigen::Vector3d(0, 0, -9.81))
+                      .value();
+  const std::string text = R"({"method": "analytical", "beta": 1, "sample_period_s": 0.001, "grid_points": 400})";
+  const Spec s = parse_spec(text, "spec.json", r).value();
+  const auto models = make_models(r, false);
+  const Bounds b = compute_bounds(models, s.q_min, s.q_max, s.qd_max, s.grid_points).value();
+  const Design d = design_observer(models, r, s, b).value();
+  const FixedPoint f = fixed_point_analysis(r, s, b, d).value();
+  ASSERT_TRUE(f.chain.present);
+  EXPECT_EQ(f.chain.boxes, 9);  // 3^2 sub-boxes
+  EXPECT_GE(f.chain.frac_bits, 1);
+  EXPECT_EQ(f.frac_bits, std::min(f.observer_frac_bits, f.chain.frac_bits));
+  // The chosen format holds margin x every value the chain forms.
+  EXPECT_LT(s.fixed_point_margin * f.chain.max_magnitude, std::ldexp(1.0, 31 - f.chain.frac_bits));
+  // Link 1's composite mass is the merged 1.5 kg plus link 2's 0.8 kg (exact in the box).
+  EXPECT_GE(f.chain.items[2].bound, 2.3 * (1 - 1e-15));
 }
 
 TEST(DesignUrdf, RobotFileMustGiveLimitsOfContinuousJoints) {
