@@ -11,6 +11,8 @@ option(NLDO_BUILD_CAN "Build the CAN master and the drive emulator (Linux host)"
 option(NLDO_SANITIZE "Build host code with ASan and UBSan" OFF)
 option(NLDO_WERROR "Treat warnings as errors" OFF)
 option(NLDO_BUILD_DOCS "Build the Doxygen API reference (warnings are errors) with the default target" OFF)
+# libFuzzer targets (tests/fuzz/): clang only, the `fuzz` preset (toolchain/run-fuzz.sh).
+option(NLDO_BUILD_FUZZ "Build the libFuzzer targets (clang)" OFF)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -48,6 +50,10 @@ endif()
 
 if(NLDO_BUILD_DOCS)
   add_subdirectory(docs)
+endif()
+
+if(NLDO_BUILD_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 # Benchmarks are measurements, not tests: built by the host-release preset, never run by ctest.
