@@ -67,8 +67,15 @@ struct Rig {
       drive[d].attach(bus[c.drives[d].interface]);
     }
   }
+  // A frame the master receives at the next pump (inside configure(), after its drain).
+  CanFrame next_received{};
+  bool has_next_received = false;
   // The drives read what they were sent and answer (heartbeats when due).
   void pump() noexcept {
+    if (has_next_received) {
+      master[0].inject_received(next_received);
+      has_next_received = false;
+    }
     for (FakeDrive& d : drive) d.process(now);
   }
   Clock clock() const { return Clock{this}; }
@@ -840,6 +847,44 @@ TEST(CanBackendFaults, ResetFaultClearsAfterTheCauseAndNeverReenables) {
   ASSERT_EQ(f.backend->enable(), HalStatus::kOk) << f.backend->last_error().detail.c_str();
   EXPECT_EQ(f.cycle(s, torque_all(10, 1, 1, 1)), HalStatus::kOk);
   EXPECT_EQ(f.rig->drive[0].torque_permille, 79);
+}
+
+// Found by fuzz_can_backend_rx: a failed reset_fault() left controlword shutdown while the
+// fault stayed latched; the documented reaction is quick stop on every write() until cleared.
+TEST(CanBackendFaults, FailedResetFaultKeepsQuickStop) {
+  Fixture f(load("scara_classic_two_buses.json"));
+  f.start();
+  Backend::State s;
+  f.cycle(s, torque_all(1, 1, 1, 1));
+  f.rig->drive[1].enter_fault(true);
+  f.rig->drive[1].fault_persists = true;
+  EXPECT_EQ(f.cycle(s, torque_all(1, 1, 1, 1)), HalStatus::kDeviceFault);
+  ASSERT_EQ(f.backend->reset_fault(), HalStatus::kDeviceFault);
+  ASSERT_EQ(f.backend->fault(), CanFault::kEmcy);
+  const std::uint32_t before = f.rig->drive[0].quick_stops_seen;
+  EXPECT_EQ(f.cycle(s, torque_all(1, 1, 1, 1)), HalStatus::kDeviceFault);
+  for (int d = 0; d < 4; ++d) {
+    EXPECT_EQ(f.backend->controlword(d), cia402::kCwQuickStop) << d;
+    EXPECT_EQ(f.rig->drive[d].torque_permille, 0) << d;
+  }
+  EXPECT_EQ(f.rig->drive[0].quick_stops_seen, before + 1);  // the drive applied it at the SYNC
+}
+
+// Found by fuzz_can_backend_rx: a bus-off reported during configure() stayed latched while the
+// start-up's counter reset erased its count; the start-up now fails with it, counted.
+TEST(CanBackendStartup, BusOffDuringStartupFailsConfigure) {
+  Fixture f(load("scara_classic_two_buses.json"));
+  f.rig->next_received = error_frame::make(error_frame::kBusOff);
+  f.rig->has_next_received = true;
+  EXPECT_EQ(f.backend->configure(), HalStatus::kBusError);
+  EXPECT_NE(std::strstr(f.backend->last_error().detail.c_str(), "bus-off"), nullptr) << f.backend->last_error().detail.c_str();
+  EXPECT_FALSE(f.backend->configured());
+  EXPECT_EQ(f.backend->fault(), CanFault::kBusOff);
+  EXPECT_EQ(f.backend->counters().faults, 1u);
+  EXPECT_EQ(f.backend->can_counters().fault_count(CanFault::kBusOff), 1u);
+  // The cause gone, configure() again starts clean.
+  EXPECT_EQ(f.backend->configure(), HalStatus::kOk) << f.backend->last_error().detail.c_str();
+  EXPECT_EQ(f.backend->fault(), CanFault::kNone);
 }
 
 TEST(CanBackendFaults, ResetFaultAfterTpdoLossNeedsTheDriveBack) {

@@ -198,7 +198,7 @@ class CanBackend {
         break;
       }
     }
-    for (int d = 0; d < N; ++d) link_.drives[d].controlword = cia402::kCwShutdown;
+    link_.disable();  // quick stop while the fault stays latched (every failure below); shutdown once cleared
     if (!answered) {
       for (int d = 0; d < N; ++d) {
         const CanDriveRecord& v = link_.drives[d];
@@ -224,6 +224,7 @@ class CanBackend {
     link_.fault = CanFault::kNone;
     link_.fault_drive = -1;
     link_.fault_interface = -1;
+    link_.disable();  // controlword shutdown: the fault is cleared
     link_.send_cycle(nullptr, link_.sync_in_write());  // as after enable(): the next read() has data
     return HalStatus::kOk;
   }

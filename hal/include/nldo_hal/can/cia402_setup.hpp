@@ -134,6 +134,11 @@ class Cia402Setup {
   }
 
   Result start() {
+    // A fault latched during the start-up (an error frame: bus-off, error passive) fails it;
+    // the counters, reset below, would otherwise lose it while it stays latched.
+    if (link_.fault != CanFault::kNone)
+      return format_error(is_bus_fault(link_.fault) ? HalStatus::kBusError : HalStatus::kDeviceFault,
+                          "start-up: %s on interfaces[%d] during configure()", to_string(link_.fault), link_.fault_interface);
     for (int d = 0; d < Link::kDrives; ++d) {
       const CanFrame f = canopen::nmt_frame(canopen::NmtCommand::kStart, link_.drives[d].cfg.node_id);
       if (!link_.send_blocking(link_.drives[d].cfg.interface, f))
