@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package the nldo build and test suite need.
 # Idempotent and non-interactive; run as root (or it re-runs itself through sudo).
-# Usage: toolchain/install-deps.sh [--quiet]
+# Usage: toolchain/install-deps.sh [--quiet] [--fuzz]
+#   --fuzz  also the libFuzzer build (toolchain/run-fuzz.sh): clang and its libFuzzer
 set -euo pipefail
 
 packages=(
@@ -29,6 +30,10 @@ packages=(
   # the aarch64 Linux build and its run under qemu-user
   g++-aarch64-linux-gnu qemu-user
 )
+
+for arg in "$@"; do
+  if [ "$arg" = "--fuzz" ]; then packages+=(clang libfuzzer-14-dev); fi
+done
 
 missing=()
 for p in "${packages[@]}"; do

@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# The fuzz step (docs/robustness.md): installs clang + libFuzzer, builds the libFuzzer targets
+# with the `fuzz` preset (clang, ASan + UBSan, build/fuzz) and runs each one briefly on its
+# seed corpus (tests/fuzz/corpus/<target>/, left unchanged: new inputs go to build/fuzz/run/).
+# A finding (a property violation, a sanitizer report, a crash, a timeout) fails the step; its
+# reproducer and log are in build/fuzz/run/<target>/. Runs after the normal suite
+# (toolchain/run-tests.sh); the runs take <= 5 minutes in all.
+# Usage: toolchain/run-fuzz.sh [seconds per target]   (default 45)
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+seconds="${1:-45}"
+./toolchain/install-deps.sh --fuzz
+cmake --preset fuzz
+cmake --build --preset fuzz -j "$(nproc)"
+
+targets=(fuzz_q_differential fuzz_can_codec fuzz_can_backend_rx fuzz_parsers)
+passed=0
+failed=0
+for t in "${targets[@]}"; do
+  bin="build/fuzz/tests/fuzz/$t"
+  out="build/fuzz/run/$t"
+  mkdir -p "$out/corpus"
+  if [ ! -x "$bin" ]; then
+    echo "run-fuzz: $t: not built"
+    failed=$((failed + 1))
+    continue
+  fi
+  if "$bin" -max_total_time="$seconds" -timeout=20 -rss_limit_mb=2560 -print_final_stats=1 \
+      -artifact_prefix="$out/" "$out/corpus" "tests/fuzz/corpus/$t" >"$out/log.txt" 2>&1; then
+    runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$out/log.txt")
+    cov=$(grep -Eo 'cov: [0-9]+' "$out/log.txt" | tail -1 | cut -d' ' -f2)
+    echo "run-fuzz: $t: ok, ${runs:-?} executions, ${cov:-?} edges in ${seconds} s"
+    passed=$((passed + 1))
+  else
+    echo "run-fuzz: $t: FINDING (reproducer and log in $out/)"
+    grep -E 'property violated|runtime error|ERROR: |SUMMARY|fuzz_[a-z_]+: ' "$out/log.txt" | head -20 || true
+    failed=$((failed + 1))
+  fi
+done
+echo "fuzz: ${passed} passed, ${failed} failed"
+[ "$failed" -eq 0 ]
