@@ -849,6 +849,28 @@ TEST(CanBackendFaults, ResetFaultClearsAfterTheCauseAndNeverReenables) {
   EXPECT_EQ(f.rig->drive[0].torque_permille, 79);
 }
 
+// Found by fuzz_can_backend_rx: when bus 0's send latched kTxFailure inside write(), bus 1's
+// frames of the same write() had been built before it and still carried torque.
+TEST(CanBackendFaults, TxFailureOnOneBusZeroesTheOtherInTheSameWrite) {
+  Fixture f(load("scara_classic_two_buses.json"));
+  f.start();
+  Backend::State s;
+  ASSERT_EQ(f.cycle(s, torque_all(1, 1, 1, 1)), HalStatus::kOk);
+  ASSERT_NE(f.rig->drive[3].torque_permille, 0);
+  f.rig->master[0].fail_next_sends(100, CanIoStatus::kNoBuffers);  // bus 0 sends nothing from now on
+  for (int k = 0; k < 5 && f.backend->fault() == CanFault::kNone; ++k) {
+    f.backend->read(s);
+    f.backend->write(torque_all(1, 1, 1, 1));  // the write whose bus-0 send latches the fault
+    f.rig->now += f.config.timing.period_us;
+  }
+  ASSERT_EQ(f.backend->fault(), CanFault::kTxFailure);
+  f.rig->pump();  // bus 1's drives act on that write's SYNC
+  for (int d = 2; d < 4; ++d) {
+    EXPECT_EQ(f.rig->drive[d].torque_permille, 0) << d;
+    EXPECT_EQ(f.rig->drive[d].controlword & 0x87, 0x02) << d;  // quick stop
+  }
+}
+
 // Found by fuzz_can_backend_rx: a failed reset_fault() left controlword shutdown while the
 // fault stayed latched; the documented reaction is quick stop on every write() until cleared.
 TEST(CanBackendFaults, FailedResetFaultKeepsQuickStop) {

@@ -217,7 +217,7 @@ void run(Reader in) {
   c.timing.fault_reset_timeout_us = 10000;
   Rig rig(c);
   Backend& b = *rig.backend;
-  int steps = 0;
+  int steps = 0, startups = 0, handshakes = 0;
   static const bool trace = std::getenv("NLDO_FUZZ_TRACE") != nullptr;  // prints the script as it runs
   while (!in.empty() && steps++ < 200) {
     const std::uint8_t op = in.u8();
@@ -246,12 +246,18 @@ void run(Reader in) {
         }
         break;
       }
-      case 3: b.configure(); break;
-      case 4: b.enable(); break;
+      // A start-up is some 120 SDO transfers: a few per input keep the executions fast.
+      case 3:
+        if (++startups <= 3) b.configure();
+        break;
+      case 4:
+        if (++handshakes <= 8) b.enable();
+        break;
       case 5:
       case 6:
       case 7: cycle(rig, in); break;
       case 8: {
+        if (++handshakes > 8) break;
         const HalStatus r = b.reset_fault();
         if (r == HalStatus::kOk && b.fault() != CanFault::kNone) violated("reset_fault() kOk with a fault latched");
         if (r == HalStatus::kOk && b.enabled()) violated("reset_fault() re-enabled");

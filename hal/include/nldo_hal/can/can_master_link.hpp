@@ -369,48 +369,48 @@ class CanMasterLink {
   // ---- transmit path ----------------------------------------------------------------------------
   // RPDOs of every drive, then (with_sync) the SYNC, per interface; one send() per interface.
   // cmd == nullptr: zero torque. Torque only while enabled, fault-free and in the enable mask.
+  // Each interface's frames are built just before its send, so a fault that an earlier
+  // interface's send latches (kTxFailure) already zeroes the torque of the later ones.
   void send_cycle(const Command* cmd, bool with_sync = true) noexcept {
-    int count[kMaxInterfaces] = {};
     const bool shared = config.pdos.shared_rpdo;
-    if (shared) {
-      for (int i = 0; i < config.interface_count; ++i) {
-        CanFrame& f = frames_[i][count[i]++];
+    for (int i = 0; i < config.interface_count; ++i) {
+      int count = 0;
+      const ResolvedPdos& m = pdo[i];
+      if (shared) {
+        CanFrame& f = frames_[i][count++];
         f = CanFrame{};
         f.id = kSharedRpdoCobId;
-        const int bytes = load.interfaces[i].drives * pdo[i].rpdo_bytes[0];
+        const int bytes = load.interfaces[i].drives * m.rpdo_bytes[0];
         shape_frame(i, bytes, f);
       }
-    }
-    for (int d = 0; d < N; ++d) {
-      CanDriveRecord& v = drives[d];
-      const int i = v.cfg.interface;
-      const ResolvedPdos& m = pdo[i];
-      double torque = 0.0;
-      if (cmd != nullptr && enabled && fault == CanFault::kNone && ((cmd->enable_mask >> v.cfg.joint) & 1u) != 0u)
-        torque = Eigen::internal::cast<Scalar, double>(cmd->torque(v.cfg.joint));
-      const TorqueEncoding t = torque_to_permille(v.scale, torque);
-      if (t.saturated) ++can.torque_saturations;
-      if (t.limited) ++can.torque_limited;
-      if (shared) {
-        std::uint8_t* base = frames_[i][0].data + v.slot * m.rpdo_bytes[0];
-        put_u16(base + m.cw_offset, v.controlword);
-        put_i16(base + m.torque_offset, t.permille);
-        continue;
-      }
-      for (int p = 0; p < config.pdos.rpdo_count; ++p) {
-        CanFrame& f = frames_[i][count[i]++];
-        f = CanFrame{};
-        f.id = canopen::kCobRpdoBase[p] + v.cfg.node_id;
-        shape_frame(i, m.rpdo_bytes[p], f);
-        if (p == m.rpdo) {
-          put_u16(f.data + m.cw_offset, v.controlword);
-          put_i16(f.data + m.torque_offset, t.permille);
+      for (int d = 0; d < N; ++d) {
+        CanDriveRecord& v = drives[d];
+        if (v.cfg.interface != i) continue;
+        double torque = 0.0;
+        if (cmd != nullptr && enabled && fault == CanFault::kNone && ((cmd->enable_mask >> v.cfg.joint) & 1u) != 0u)
+          torque = Eigen::internal::cast<Scalar, double>(cmd->torque(v.cfg.joint));
+        const TorqueEncoding t = torque_to_permille(v.scale, torque);
+        if (t.saturated) ++can.torque_saturations;
+        if (t.limited) ++can.torque_limited;
+        if (shared) {
+          std::uint8_t* base = frames_[i][0].data + v.slot * m.rpdo_bytes[0];
+          put_u16(base + m.cw_offset, v.controlword);
+          put_i16(base + m.torque_offset, t.permille);
+          continue;
+        }
+        for (int p = 0; p < config.pdos.rpdo_count; ++p) {
+          CanFrame& f = frames_[i][count++];
+          f = CanFrame{};
+          f.id = canopen::kCobRpdoBase[p] + v.cfg.node_id;
+          shape_frame(i, m.rpdo_bytes[p], f);
+          if (p == m.rpdo) {
+            put_u16(f.data + m.cw_offset, v.controlword);
+            put_i16(f.data + m.torque_offset, t.permille);
+          }
         }
       }
-    }
-    for (int i = 0; i < config.interface_count; ++i) {
-      if (with_sync) frames_[i][count[i]++] = canopen::sync_frame();
-      account_send(i, transports[i]->send(frames_[i], count[i]), count[i]);
+      if (with_sync) frames_[i][count++] = canopen::sync_frame();
+      account_send(i, transports[i]->send(frames_[i], count), count);
     }
   }
 
