@@ -4,7 +4,7 @@
 # seed corpus (tests/fuzz/corpus/<target>/, left unchanged: new inputs go to build/fuzz/run/).
 # A finding (a property violation, a sanitizer report, a crash, a timeout) fails the step; its
 # reproducer and log are in build/fuzz/run/<target>/. Runs after the normal suite
-# (toolchain/run-tests.sh); the runs take <= 5 minutes in all.
+# (toolchain/run-tests.sh); the runs take 6 x 45 s <= 5 minutes in all (plus the build).
 # Usage: toolchain/run-fuzz.sh [seconds per target]   (default 45)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -14,7 +14,9 @@ seconds="${1:-45}"
 cmake --preset fuzz
 cmake --build --preset fuzz -j "$(nproc)"
 
-targets=(fuzz_q_differential fuzz_can_codec fuzz_can_backend_rx fuzz_parsers)
+# Third-party leaks (urdfdom's model graph) are suppressed; nldo's own are findings.
+export LSAN_OPTIONS="suppressions=$root/tests/fuzz/lsan.supp${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
+targets=(fuzz_q_differential fuzz_can_codec fuzz_can_backend_rx fuzz_omni_rx fuzz_parsers fuzz_control_step)
 passed=0
 failed=0
 for t in "${targets[@]}"; do

@@ -40,7 +40,8 @@ using test::FakeDrive;
 
 // The example machines (hal/src/can/configs), read once; the one that does not fit the
 // period is left out (configure() refuses it: the unit tests cover that).
-constexpr const char* kConfigFiles[] = {"scara_classic_two_buses.json", "scara_fd.json", "scara_fd_shared_rpdo.json",
+constexpr const char* kConfigFiles[] = {"scara_classic_two_buses.json", "scara_fd.json",
+                                        "scara_fd_shared_rpdo.json",
                                         "scara_fd_sync_before_read.json"};
 constexpr int kConfigCount = 4;
 CanMasterConfig g_configs[kConfigCount];
@@ -96,12 +97,15 @@ struct Rig {
       drive[d].attach(bus[c.drives[d].interface]);
       slot[d] = slots[c.drives[d].interface]++;
       const DriveScaling s = make_scaling(c.drives[d]);
-      permille_limit[d] = c.drives[d].torque_limit > 0.0
-                              ? static_cast<long>(std::nearbyint(c.drives[d].torque_limit * std::fabs(s.permille_per_joint_unit)))
-                              : 32768;  // no limit: the i16 range
+      permille_limit[d] =
+          c.drives[d].torque_limit > 0.0
+              ? static_cast<long>(
+                    std::nearbyint(c.drives[d].torque_limit * std::fabs(s.permille_per_joint_unit)))
+              : 32768;  // no limit: the i16 range
     }
     for (int i = 0; i < c.interface_count; ++i)
-      if (!resolve_pdos(c.pdos, c.interfaces[i].fd, pdo[i]).ok()) violated("example config does not resolve");
+      if (!resolve_pdos(c.pdos, c.interfaces[i].fd, pdo[i]).ok())
+        violated("example config does not resolve");
     backend = std::make_unique<Backend>(config, tp, config.interface_count, RigClock{&now});
   }
 
@@ -126,12 +130,15 @@ struct Rig {
         if (f.id != canopen::kCobRpdoBase[m.rpdo] + config.drives[d].node_id) continue;
         base = 0;
       }
-      if (base + m.torque_offset + 2 > f.len || base + m.cw_offset + 2 > f.len) violated("RPDO shorter than its mapping", f.len, d);
+      if (base + m.torque_offset + 2 > f.len || base + m.cw_offset + 2 > f.len)
+        violated("RPDO shorter than its mapping", f.len, d);
       const std::int16_t torque = get_i16(f.data + base + m.torque_offset);
       const std::uint16_t cw = get_u16(f.data + base + m.cw_offset);
       if (torque != 0 && (!backend->enabled() || backend->fault() != CanFault::kNone))
-        violated("torque sent while disabled or faulted", torque, static_cast<long>(backend->fault()));
-      if (std::labs(torque) > permille_limit[d]) violated("torque above the configured limit", torque, permille_limit[d]);
+        violated("torque sent while disabled or faulted", torque,
+                 static_cast<long>(backend->fault()));
+      if (std::labs(torque) > permille_limit[d])
+        violated("torque above the configured limit", torque, permille_limit[d]);
       if (expect_quick_stop) {
         if (torque != 0) violated("non-zero torque after a fault", torque, d);
         if (cw != cia402::kCwQuickStop) violated("no quick stop after a fault", cw, d);
@@ -172,7 +179,8 @@ struct Reader {
 void check_fault_counted(const Backend& b) {
   if (b.fault() == CanFault::kNone) return;
   if (b.counters().faults == 0) violated("fault latched but HalCounters::faults is 0");
-  if (b.can_counters().fault_count(b.fault()) == 0) violated("fault latched but not in faults_by_code", static_cast<long>(b.fault()));
+  if (b.can_counters().fault_count(b.fault()) == 0)
+    violated("fault latched but not in faults_by_code", static_cast<long>(b.fault()));
 }
 
 void cycle(Rig& rig, Reader& in) {
@@ -186,10 +194,12 @@ void cycle(Rig& rig, Reader& in) {
   cmd.enable_mask = in.u8();
   const HalStatus r = b.read(s);
   check_fault_counted(b);
-  if (b.configured() && b.fault() != CanFault::kNone && r == HalStatus::kOk) violated("read() kOk with a fault latched");
+  if (b.configured() && b.fault() != CanFault::kNone && r == HalStatus::kOk)
+    violated("read() kOk with a fault latched");
   if (r == HalStatus::kOk)
     for (int j = 0; j < 4; ++j)
-      if ((s.status[j] & kJointValid) && !std::isfinite(s.q(j))) violated("non-finite position in a kOk sample", j);
+      if ((s.status[j] & kJointValid) && !std::isfinite(s.q(j)))
+        violated("non-finite position in a kOk sample", j);
   const bool faulted = b.configured() && b.fault() != CanFault::kNone;
   rig.expect_quick_stop = faulted;
   rig.quick_stops_seen = 0;
@@ -198,7 +208,8 @@ void cycle(Rig& rig, Reader& in) {
   const HalStatus w = b.write(cmd);
   rig.pump();  // the tap sees the cycle's frames even when the transport did not pump
   rig.expect_quick_stop = false;
-  if (b.configured() && !finite && w != HalStatus::kMalformedInput) violated("non-finite command accepted", static_cast<long>(w));
+  if (b.configured() && !finite && w != HalStatus::kMalformedInput)
+    violated("non-finite command accepted", static_cast<long>(w));
   rig.now += rig.config.timing.period_us;
   rig.pump();
 }
@@ -209,7 +220,8 @@ void run(Reader in) {
   // Torque limits: none, or 0.5..7.5 N.m on every drive (the examples' own otherwise).
   const int limit_code = (head >> 2) & 0x0F;
   if (limit_code != 0)
-    for (int d = 0; d < c.drive_count; ++d) c.drives[d].torque_limit = limit_code == 15 ? 0.0 : 0.5 * limit_code;
+    for (int d = 0; d < c.drive_count; ++d)
+      c.drives[d].torque_limit = limit_code == 15 ? 0.0 : 0.5 * limit_code;
   // Short start-up timeouts: the same code paths, fewer 1 ms poll slices per execution.
   c.timing.boot_timeout_us = 20000;
   c.timing.sdo_timeout_us = 5000;
@@ -218,23 +230,27 @@ void run(Reader in) {
   Rig rig(c);
   Backend& b = *rig.backend;
   int steps = 0, startups = 0, handshakes = 0;
-  static const bool trace = std::getenv("NLDO_FUZZ_TRACE") != nullptr;  // prints the script as it runs
+  static const bool trace =
+      std::getenv("NLDO_FUZZ_TRACE") != nullptr;  // prints the script as it runs
   while (!in.empty() && steps++ < 200) {
     const std::uint8_t op = in.u8();
     if (trace)
-      std::fprintf(stderr, "op %d at t=%llu: enabled %d fault %s cw0 0x%04X\n", op % 12, static_cast<unsigned long long>(rig.now),
-                   b.enabled(), to_string(b.fault()), b.controlword(0));
+      std::fprintf(stderr, "op %d at t=%llu: enabled %d fault %s cw0 0x%04X\n", op % 12,
+                   static_cast<unsigned long long>(rig.now), b.enabled(), to_string(b.fault()),
+                   b.controlword(0));
     switch (op % 12) {
       case 0:
       case 1:
       case 2: {  // a hostile frame, delivered at the next pump
         CanFrame f;
         const std::uint8_t flags = in.u8();
-        f.flags = static_cast<std::uint8_t>(flags & (kFrameFd | kFrameBrs | kFrameRtr | kFrameExtended | kFrameError));
+        f.flags = static_cast<std::uint8_t>(
+            flags & (kFrameFd | kFrameBrs | kFrameRtr | kFrameExtended | kFrameError));
         const std::uint16_t id = in.u16();
         // Mostly ids near the drives' COB-IDs (function code + node 1..4), sometimes anything.
-        f.id = (flags & 0x80) ? (static_cast<std::uint32_t>(id) | (static_cast<std::uint32_t>(in.u16()) << 16))
-                              : ((id & 0x780u) | (1u + (id >> 11) % 4u));
+        f.id = (flags & 0x80)
+                   ? (static_cast<std::uint32_t>(id) | (static_cast<std::uint32_t>(in.u16()) << 16))
+                   : ((id & 0x780u) | (1u + (id >> 11) % 4u));
         if (f.flags & kFrameError) f.id = id;  // CAN_ERR_* class bits
         f.len = static_cast<std::uint8_t>(in.u8() % 65);
         for (int k = 0; k < f.len && !in.empty(); ++k) f.data[k] = in.u8();
@@ -259,7 +275,8 @@ void run(Reader in) {
       case 8: {
         if (++handshakes > 8) break;
         const HalStatus r = b.reset_fault();
-        if (r == HalStatus::kOk && b.fault() != CanFault::kNone) violated("reset_fault() kOk with a fault latched");
+        if (r == HalStatus::kOk && b.fault() != CanFault::kNone)
+          violated("reset_fault() kOk with a fault latched");
         if (r == HalStatus::kOk && b.enabled()) violated("reset_fault() re-enabled");
         break;
       }
@@ -280,7 +297,8 @@ void run(Reader in) {
       }
       case 10: {  // the master's next sends fail
         const std::uint8_t k = in.u8();
-        rig.master[k & 1].fail_next_sends(1 + ((k >> 1) & 7), (k & 0x10) ? CanIoStatus::kNoBuffers : CanIoStatus::kError);
+        rig.master[k & 1].fail_next_sends(
+            1 + ((k >> 1) & 7), (k & 0x10) ? CanIoStatus::kNoBuffers : CanIoStatus::kError);
         break;
       }
       default: {
@@ -292,7 +310,8 @@ void run(Reader in) {
       }
     }
     check_fault_counted(b);
-    if (b.enabled() && b.fault() != CanFault::kNone) violated("enabled with a fault latched", static_cast<long>(b.fault()));
+    if (b.enabled() && b.fault() != CanFault::kNone)
+      violated("enabled with a fault latched", static_cast<long>(b.fault()));
   }
 }
 

@@ -40,7 +40,9 @@ struct Reader {
     return *p++;
   }
   std::uint16_t u16() { return static_cast<std::uint16_t>(u8() | (u8() << 8)); }
-  std::uint32_t u32() { return static_cast<std::uint32_t>(u16()) | (static_cast<std::uint32_t>(u16()) << 16); }
+  std::uint32_t u32() {
+    return static_cast<std::uint32_t>(u16()) | (static_cast<std::uint32_t>(u16()) << 16);
+  }
 };
 
 CanFrame read_frame(Reader& in) {
@@ -57,19 +59,24 @@ CanFrame read_frame(Reader& in) {
 }
 
 // ---- part 1 ------------------------------------------------------------------------------------
-std::uint32_t le32(const std::uint8_t* d) { return d[0] | (d[1] << 8) | (d[2] << 16) | (static_cast<std::uint32_t>(d[3]) << 24); }
+std::uint32_t le32(const std::uint8_t* d) {
+  return d[0] | (d[1] << 8) | (d[2] << 16) | (static_cast<std::uint32_t>(d[3]) << 24);
+}
 
 void check_stateless(const CanFrame& f, std::uint32_t x) {
   // Heartbeat: exactly one byte, no RTR / FD / error, a known state (toggle bit ignored).
   const canopen::Heartbeat h = canopen::decode_heartbeat(f);
   const std::uint8_t st = f.data[0] & 0x7F;
-  const bool hb_ok = f.len == 1 && !(f.flags & (kFrameRtr | kFrameFd | kFrameError)) && (st == 0 || st == 4 || st == 5 || st == 0x7F);
-  if (h.valid != hb_ok || (hb_ok && static_cast<std::uint8_t>(h.state) != st)) violated("decode_heartbeat", f.len, f.data[0]);
+  const bool hb_ok = f.len == 1 && !(f.flags & (kFrameRtr | kFrameFd | kFrameError)) &&
+                     (st == 0 || st == 4 || st == 5 || st == 0x7F);
+  if (h.valid != hb_ok || (hb_ok && static_cast<std::uint8_t>(h.state) != st))
+    violated("decode_heartbeat", f.len, f.data[0]);
   // EMCY: eight bytes, no RTR / error.
   const canopen::Emcy e = canopen::decode_emcy(f);
   const bool emcy_ok = f.len == 8 && !(f.flags & (kFrameRtr | kFrameError));
   if (e.valid != emcy_ok) violated("decode_emcy validity", f.len, f.flags);
-  if (emcy_ok && (e.error_code != (f.data[0] | (f.data[1] << 8)) || e.error_register != f.data[2] || std::memcmp(e.vendor, f.data + 3, 5) != 0))
+  if (emcy_ok && (e.error_code != (f.data[0] | (f.data[1] << 8)) || e.error_register != f.data[2] ||
+                  std::memcmp(e.vendor, f.data + 3, 5) != 0))
     violated("decode_emcy fields");
   // SDO reply to (index, sub) = (x & 0xFFFF, x >> 16 & 0xFF).
   const std::uint16_t index = static_cast<std::uint16_t>(x);
@@ -81,16 +88,21 @@ void check_stateless(const CanFrame& f, std::uint32_t x) {
   canopen::SdoReply want = canopen::SdoReply::kMalformed;
   if (shape && (cs == 0x80 || cs == 0x60 || (cs == 0x40 && (f.data[0] & 0x02))))
     want = !same ? canopen::SdoReply::kOtherObject
-                 : (cs == 0x80 ? canopen::SdoReply::kAbort : (cs == 0x60 ? canopen::SdoReply::kDownloadConfirmed : canopen::SdoReply::kUploadData));
-  if (r.kind != want) violated("decode_sdo_response kind", static_cast<long>(r.kind), static_cast<long>(want));
+                 : (cs == 0x80 ? canopen::SdoReply::kAbort
+                               : (cs == 0x60 ? canopen::SdoReply::kDownloadConfirmed
+                                             : canopen::SdoReply::kUploadData));
+  if (r.kind != want)
+    violated("decode_sdo_response kind", static_cast<long>(r.kind), static_cast<long>(want));
   if (want == canopen::SdoReply::kAbort && r.abort_code != le32(f.data + 4)) violated("abort code");
   if (want == canopen::SdoReply::kUploadData) {
     const int size = (f.data[0] & 0x01) ? 4 - ((f.data[0] >> 2) & 3) : 4;
     const std::uint32_t mask = size == 4 ? 0xFFFFFFFFu : ((1u << (8 * size)) - 1u);
-    if (r.size != size || r.value != (le32(f.data + 4) & mask)) violated("upload value", r.size, size);
+    if (r.size != size || r.value != (le32(f.data + 4) & mask))
+      violated("upload value", r.size, size);
   }
   // Frame shape.
-  const bool fd_len = f.len <= 8 || f.len == 12 || f.len == 16 || f.len == 20 || f.len == 24 || f.len == 32 || f.len == 48 || f.len == 64;
+  const bool fd_len = f.len <= 8 || f.len == 12 || f.len == 16 || f.len == 20 || f.len == 24 ||
+                      f.len == 32 || f.len == 48 || f.len == 64;
   if (is_valid_fd_length(f.len) != fd_len) violated("is_valid_fd_length", f.len);
   const std::uint8_t padded = fd_padded_length(f.len);
   if (padded < f.len || !is_valid_fd_length(padded)) violated("fd_padded_length", f.len, padded);
@@ -98,17 +110,23 @@ void check_stateless(const CanFrame& f, std::uint32_t x) {
     if (is_valid_fd_length(l)) violated("fd_padded_length not minimal", f.len, padded);
   bool wf = true;
   if (!(f.flags & kFrameError)) {
-    if (f.id > ((f.flags & kFrameExtended) ? 0x1FFFFFFFu : 0x7FFu)) wf = false;
-    else if (f.flags & kFrameFd) wf = fd_len && !(f.flags & kFrameRtr);
-    else wf = f.len <= 8 && !(f.flags & kFrameBrs);
+    if (f.id > ((f.flags & kFrameExtended) ? 0x1FFFFFFFu : 0x7FFu))
+      wf = false;
+    else if (f.flags & kFrameFd)
+      wf = fd_len && !(f.flags & kFrameRtr);
+    else
+      wf = f.len <= 8 && !(f.flags & kFrameBrs);
   }
   if (is_well_formed(f) != wf) violated("is_well_formed", f.len, f.flags);
   // Statusword: a decoded state re-encodes to a word that decodes the same; the canonical words
   // of every state decode to it.
   const std::uint16_t sw = static_cast<std::uint16_t>(x >> 8);
   const cia402::DriveState ds = cia402::decode_statusword(sw);
-  if (ds != cia402::DriveState::kUnknown && cia402::decode_statusword(cia402::statusword_of(ds)) != ds) violated("statusword", sw);
-  if (cia402::to_string(ds) == nullptr || canopen::sdo::abort_text(x) == nullptr || canopen::emcy_class_text(static_cast<std::uint16_t>(x)) == nullptr)
+  if (ds != cia402::DriveState::kUnknown &&
+      cia402::decode_statusword(cia402::statusword_of(ds)) != ds)
+    violated("statusword", sw);
+  if (cia402::to_string(ds) == nullptr || canopen::sdo::abort_text(x) == nullptr ||
+      canopen::emcy_class_text(static_cast<std::uint16_t>(x)) == nullptr)
     violated("null text");
 }
 
@@ -117,7 +135,8 @@ void check_encoders(std::uint32_t x, std::uint32_t y) {
   const std::uint16_t index = static_cast<std::uint16_t>(y);
   const std::uint8_t sub = static_cast<std::uint8_t>(y >> 16);
   // Heartbeat and EMCY round trips.
-  constexpr canopen::NmtState kStates[] = {canopen::NmtState::kBootUp, canopen::NmtState::kStopped, canopen::NmtState::kOperational,
+  constexpr canopen::NmtState kStates[] = {canopen::NmtState::kBootUp, canopen::NmtState::kStopped,
+                                           canopen::NmtState::kOperational,
                                            canopen::NmtState::kPreOperational};
   const canopen::NmtState s = kStates[x >> 30];
   const canopen::Heartbeat h = canopen::decode_heartbeat(canopen::heartbeat_frame(node, s));
@@ -132,11 +151,13 @@ void check_encoders(std::uint32_t x, std::uint32_t y) {
   const int size = kSizes[(x >> 8) % 3];
   const CanFrame dl = canopen::sdo_download_request(node, index, sub, y, size);
   const std::uint32_t mask = size == 4 ? 0xFFFFFFFFu : ((1u << (8 * size)) - 1u);
-  if (dl.id != 0x600u + node || dl.len != 8 || dl.data[0] != (0x20 | ((4 - size) << 2) | 0x03) || (dl.data[1] | (dl.data[2] << 8)) != index ||
-      dl.data[3] != sub || le32(dl.data + 4) != (y & mask))
+  if (dl.id != 0x600u + node || dl.len != 8 || dl.data[0] != (0x20 | ((4 - size) << 2) | 0x03) ||
+      (dl.data[1] | (dl.data[2] << 8)) != index || dl.data[3] != sub ||
+      le32(dl.data + 4) != (y & mask))
     violated("sdo download request", size, static_cast<long>(y));
   const CanFrame ul = canopen::sdo_upload_request(node, index, sub);
-  if (ul.id != 0x600u + node || ul.len != 8 || ul.data[0] != 0x40 || le32(ul.data + 4) != 0) violated("sdo upload request");
+  if (ul.id != 0x600u + node || ul.len != 8 || ul.data[0] != 0x40 || le32(ul.data + 4) != 0)
+    violated("sdo upload request");
   const CanFrame ab = canopen::sdo_abort_frame(0x580u + node, index, sub, x);
   const canopen::SdoResponse ar = canopen::decode_sdo_response(ab, index, sub);
   if (ar.kind != canopen::SdoReply::kAbort || ar.abort_code != x) violated("abort round trip");
@@ -145,11 +166,14 @@ void check_encoders(std::uint32_t x, std::uint32_t y) {
   up.data[0] = static_cast<std::uint8_t>(0x40 | ((4 - size) << 2) | 0x03);
   put_u32(up.data + 4, y);
   const canopen::SdoResponse u = canopen::decode_sdo_response(up, index, sub);
-  if (u.kind != canopen::SdoReply::kUploadData || u.size != size || u.value != (y & mask)) violated("upload round trip");
+  if (u.kind != canopen::SdoReply::kUploadData || u.size != size || u.value != (y & mask))
+    violated("upload round trip");
   // Little-endian fields.
   std::uint8_t buf[4];
   put_u32(buf, x);
-  if (get_u32(buf) != x || get_i32(buf) != static_cast<std::int32_t>(x) || get_u16(buf) != static_cast<std::uint16_t>(x)) violated("le fields");
+  if (get_u32(buf) != x || get_i32(buf) != static_cast<std::int32_t>(x) ||
+      get_u16(buf) != static_cast<std::uint16_t>(x))
+    violated("le fields");
   put_i16(buf, static_cast<std::int16_t>(y));
   if (get_i16(buf) != static_cast<std::int16_t>(y)) violated("i16 field");
 }
@@ -176,8 +200,11 @@ void check_torque(std::uint32_t x, std::uint32_t y, std::uint64_t bits) {
   const double pm = std::nearbyint(used * s.permille_per_joint_unit);
   const bool sat = pm > 32767.0 || pm < -32768.0;
   if (enc.saturated != sat) violated("torque saturated flag");
-  if (!sat && enc.permille != static_cast<std::int16_t>(pm)) violated("torque encoding", enc.permille, static_cast<long>(pm));
-  if (d.torque_limit > 0.0 && std::fabs(static_cast<double>(enc.permille)) > std::nearbyint(d.torque_limit * std::fabs(s.permille_per_joint_unit)))
+  if (!sat && enc.permille != static_cast<std::int16_t>(pm))
+    violated("torque encoding", enc.permille, static_cast<long>(pm));
+  if (d.torque_limit > 0.0 &&
+      std::fabs(static_cast<double>(enc.permille)) >
+          std::nearbyint(d.torque_limit * std::fabs(s.permille_per_joint_unit)))
     violated("torque above the limit", enc.permille);
 }
 
@@ -201,7 +228,8 @@ struct ScriptTransport {
   }
   CanIoResult receive(CanFrame* frames, int capacity) noexcept {
     CanIoResult r;
-    while (r.frames < capacity && r.frames < per_receive && next < count) frames[r.frames++] = replies[next++];
+    while (r.frames < capacity && r.frames < per_receive && next < count)
+      frames[r.frames++] = replies[next++];
     if (r.frames == 0) r.status = CanIoStatus::kWouldBlock;
     return r;
   }
@@ -244,20 +272,25 @@ void check_sdo_client(Reader& in) {
   Cia402Setup<Link> setup(link);
 
   std::uint32_t read_value = 0xDEADBEEF;
-  const Error<HalStatus> r = write ? setup.sdo_write(0, {index, sub}, SdoValue{value, size}) : setup.sdo_read(0, {index, sub}, read_value);
+  const Error<HalStatus> r = write ? setup.sdo_write(0, {index, sub}, SdoValue{value, size})
+                                   : setup.sdo_read(0, {index, sub}, read_value);
 
   // The request on the wire.
   if (t.sent_count < 1) violated("no SDO request sent");
   const CanFrame& q = t.sent[0];
-  const CanFrame want_q = write ? canopen::sdo_download_request(1, index, sub, value, size) : canopen::sdo_upload_request(1, index, sub);
-  if (q.id != want_q.id || q.len != 8 || std::memcmp(q.data, want_q.data, 8) != 0) violated("SDO request frame");
+  const CanFrame want_q = write ? canopen::sdo_download_request(1, index, sub, value, size)
+                                : canopen::sdo_upload_request(1, index, sub);
+  if (q.id != want_q.id || q.len != 8 || std::memcmp(q.data, want_q.data, 8) != 0)
+    violated("SDO request frame");
 
   // The expected outcome: the first reply about (index, sub) from node 1's server COB-ID.
   int outcome = 0;  // 0 none, 1 confirmed, 2 upload, 3 abort
   std::uint32_t got = 0, abort_code = 0;
   for (int i = 0; i < t.count && outcome == 0; ++i) {
     const CanFrame& f = t.replies[i];
-    if ((f.flags & (kFrameError | kFrameExtended | kFrameRtr)) || f.id != 0x581 || f.len != 8 || (f.flags & kFrameFd)) continue;
+    if ((f.flags & (kFrameError | kFrameExtended | kFrameRtr)) || f.id != 0x581 || f.len != 8 ||
+        (f.flags & kFrameFd))
+      continue;
     if ((f.data[1] | (f.data[2] << 8)) != index || f.data[3] != sub) continue;
     const std::uint8_t cs = f.data[0] & 0xE0;
     if (cs == 0x80) {
@@ -272,16 +305,20 @@ void check_sdo_client(Reader& in) {
     }
   }
   if (outcome == 0) {
-    if (r.code != HalStatus::kTimeout || link.can.sdo_timeouts != 1) violated("SDO timeout", static_cast<long>(r.code));
+    if (r.code != HalStatus::kTimeout || link.can.sdo_timeouts != 1)
+      violated("SDO timeout", static_cast<long>(r.code));
     const CanFrame& a = t.sent[t.sent_count - 1];
-    if (t.sent_count < 2 || a.id != 0x601 || a.data[0] != 0x80 || le32(a.data + 4) != canopen::sdo::kAbortTimeout)
+    if (t.sent_count < 2 || a.id != 0x601 || a.data[0] != 0x80 ||
+        le32(a.data + 4) != canopen::sdo::kAbortTimeout)
       violated("no client abort after the timeout", t.sent_count);
   } else if (outcome == 3) {
-    if (r.code != HalStatus::kDeviceFault || link.can.sdo_aborts != 1 || setup.sdo_abort_code() != abort_code)
+    if (r.code != HalStatus::kDeviceFault || link.can.sdo_aborts != 1 ||
+        setup.sdo_abort_code() != abort_code)
       violated("SDO abort", static_cast<long>(r.code));
   } else if ((outcome == 1) == write) {
     if (!r.ok()) violated("SDO transfer failed", static_cast<long>(r.code));
-    if (!write && read_value != got) violated("SDO read value", static_cast<long>(read_value), static_cast<long>(got));
+    if (!write && read_value != got)
+      violated("SDO read value", static_cast<long>(read_value), static_cast<long>(got));
   } else if (r.code != HalStatus::kDeviceFault) {
     violated("SDO reply of the wrong kind accepted", static_cast<long>(r.code));
   }

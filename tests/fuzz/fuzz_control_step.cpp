@@ -22,7 +22,8 @@
 namespace {
 
 [[noreturn]] void violated(const char* scalar, const char* what, int joint, double v) {
-  std::fprintf(stderr, "fuzz_control_step: %s: property violated: %s (joint %d, %.17g)\n", scalar, what, joint, v);
+  std::fprintf(stderr, "fuzz_control_step: %s: property violated: %s (joint %d, %.17g)\n", scalar,
+               what, joint, v);
   std::fflush(stderr);
   __builtin_trap();
 }
@@ -94,14 +95,18 @@ void run(Reader& in, const char* name) {
       const double t = static_cast<double>(out.torque_command(j));
       if (!std::isfinite(t)) violated(name, "non-finite torque", j, t);
       if (std::fabs(t) > kTorqueLimit) violated(name, "torque above the limit", j, t);
-      if (out.error != nldo::StepError::kNone && t != 0.0) violated(name, "torque with an error", j, t);
+      if (out.error != nldo::StepError::kNone && t != 0.0)
+        violated(name, "torque with an error", j, t);
     }
     const nldo::control::ControllerCounters& after = ctl.counters();
     if (after.steps != before.steps + 1) violated(name, "steps not counted", -1, after.steps);
-    if (after.faulted_steps != before.faulted_steps + (out.error != nldo::StepError::kNone ? 1u : 0u))
+    if (after.faulted_steps !=
+        before.faulted_steps + (out.error != nldo::StepError::kNone ? 1u : 0u))
       violated(name, "faulted step not counted", -1, after.faulted_steps);
-    if (!finite && out.error == nldo::StepError::kNone) violated(name, "non-finite input gave a torque", -1, 0);
-    if (evented && out.error == nldo::StepError::kNone) violated(name, "arithmetic event without an error", -1, 0);
+    if (!finite && out.error == nldo::StepError::kNone)
+      violated(name, "non-finite input gave a torque", -1, 0);
+    if (evented && out.error == nldo::StepError::kNone)
+      violated(name, "arithmetic event without an error", -1, 0);
   }
 }
 

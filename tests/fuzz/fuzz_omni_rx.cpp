@@ -59,10 +59,14 @@ struct ScriptTransport {
   std::uint16_t local_node() const { return 0xFFC0; }
   OmniIo read_quadlet(std::uint16_t node, std::uint64_t addr, std::uint32_t& v) {
     if (node != 0xFFC1) return OmniIo::kIoError;
-    if (addr == kConfigRomVendorQuadlet) v = kSensableCompanyId << 8;
-    else if (addr == kIdRegister) v = kIdRegisterValue;
-    else if (addr == kSerialRegister) v = 0x80000001u;
-    else return OmniIo::kIoError;
+    if (addr == kConfigRomVendorQuadlet)
+      v = kSensableCompanyId << 8;
+    else if (addr == kIdRegister)
+      v = kIdRegisterValue;
+    else if (addr == kSerialRegister)
+      v = 0x80000001u;
+    else
+      return OmniIo::kIoError;
     return OmniIo::kOk;
   }
   OmniIo write_bytes(std::uint16_t, std::uint64_t, const std::uint8_t*, std::size_t len) {
@@ -76,7 +80,8 @@ struct ScriptTransport {
   void free_channel(int) noexcept {}
   OmniIo start_iso(int, int) { return OmniIo::kOk; }
   void stop_iso() noexcept {}
-  OmniIo receive(std::uint8_t* buf, std::size_t cap, std::size_t& len, std::uint32_t timeout_us) noexcept {
+  OmniIo receive(std::uint8_t* buf, std::size_t cap, std::size_t& len,
+                 std::uint32_t timeout_us) noexcept {
     if (next_receive_error != OmniIo::kOk) {
       const OmniIo e = next_receive_error;
       next_receive_error = OmniIo::kOk;
@@ -101,7 +106,8 @@ struct ScriptTransport {
   OmniIo transmit(const std::uint8_t* data, std::size_t len) noexcept {
     TxPacket p;
     if (!decode_tx(data, len, p)) violated("malformed packet transmitted", static_cast<long>(len));
-    if (p.motors_on() && !watch.motors_allowed(watch.backend)) violated("motors on while disabled or faulted");
+    if (p.motors_on() && !watch.motors_allowed(watch.backend))
+      violated("motors on while disabled or faulted");
     if (!p.motors_on())
       for (int m = 0; m < kMotors; ++m)
         if (p.dac[m] != kDacZero) violated("torque with the motors off", m, p.dac[m]);
@@ -171,7 +177,9 @@ void run(Reader in, std::uint8_t head) {
       case 2: {  // a plausible packet: counter + 1 (or a small gap), small encoder steps
         const std::uint8_t k = in.u8();
         model.counter += 1u + ((k & 0x80) ? (k & 7) : 0);
-        for (int m = 0; m < kMotors; ++m) model.encoder[m] = static_cast<std::int16_t>(model.encoder[m] + static_cast<std::int8_t>(in.u8()));
+        for (int m = 0; m < kMotors; ++m)
+          model.encoder[m] =
+              static_cast<std::int16_t>(model.encoder[m] + static_cast<std::int8_t>(in.u8()));
         model.status = static_cast<std::uint8_t>((k & 0x07) | (model.status & 0xF8));
         for (int i = 0; i < 3; ++i) {
           model.pot_a[i] = in.u16();
@@ -209,7 +217,8 @@ void run(Reader in, std::uint8_t head) {
         bool finite = true;
         for (int j = 0; j < N; ++j) {
           const std::int16_t raw = static_cast<std::int16_t>(in.u16());
-          c.torque(j) = raw == INT16_MIN ? std::nan("") : (raw == INT16_MAX ? -HUGE_VAL : raw / 8192.0);
+          c.torque(j) =
+              raw == INT16_MIN ? std::nan("") : (raw == INT16_MAX ? -HUGE_VAL : raw / 8192.0);
           finite = finite && std::isfinite(c.torque(j));
         }
         c.enable_mask = in.u8();
@@ -218,18 +227,22 @@ void run(Reader in, std::uint8_t head) {
         const HalStatus r = b.read(s);
         if (b.fault() != OmniFault::kNone && before == OmniFault::kNone) {
           const TxPacket safe = safe_tx_packet();
-          if (!t.sent_any || t.last_sent.motors_on() || std::memcmp(t.last_sent.dac, safe.dac, sizeof safe.dac) != 0)
+          if (!t.sent_any || t.last_sent.motors_on() ||
+              std::memcmp(t.last_sent.dac, safe.dac, sizeof safe.dac) != 0)
             violated("fault without the safe packet first", static_cast<long>(b.fault()));
-          if (b.counters().faults != faults_before + 1 || b.omni_counters().faults_by_kind[static_cast<int>(b.fault())] == 0)
+          if (b.counters().faults != faults_before + 1 ||
+              b.omni_counters().faults_by_kind[static_cast<int>(b.fault())] == 0)
             violated("fault not counted", static_cast<long>(b.fault()));
         }
-        if (b.fault() != OmniFault::kNone && r == HalStatus::kOk) violated("read() kOk with a fault latched");
+        if (b.fault() != OmniFault::kNone && r == HalStatus::kOk)
+          violated("read() kOk with a fault latched");
         if (r == HalStatus::kOk)
           for (int j = 0; j < N; ++j)
             if (!std::isfinite(s.q(j)) || !std::isfinite(s.qd(j))) violated("non-finite sample", j);
         const HalStatus w = b.write(c);
         if (b.configured() && !finite) {
-          if (w != HalStatus::kMalformedInput) violated("non-finite command accepted", static_cast<long>(w));
+          if (w != HalStatus::kMalformedInput)
+            violated("non-finite command accepted", static_cast<long>(w));
           if (t.last_sent.motors_on()) violated("no safe packet after a non-finite command");
         }
         t.now += 1000;
@@ -268,7 +281,8 @@ void run(Reader in, std::uint8_t head) {
       }
     }
     if (b.enabled() && b.fault() != OmniFault::kNone) violated("enabled with a fault latched");
-    if (b.fault() != OmniFault::kNone && b.counters().faults == 0) violated("fault latched but not counted");
+    if (b.fault() != OmniFault::kNone && b.counters().faults == 0)
+      violated("fault latched but not counted");
   }
 }
 
@@ -278,7 +292,9 @@ void run(Reader in, std::uint8_t head) {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size == 0) return 0;
   nldo::hal::omni::Reader in{data + 1, size - 1};
-  if (data[0] & 0x08) nldo::hal::omni::run<2>(in, data[0]);
-  else nldo::hal::omni::run<3>(in, data[0]);
+  if (data[0] & 0x08)
+    nldo::hal::omni::run<2>(in, data[0]);
+  else
+    nldo::hal::omni::run<3>(in, data[0]);
   return 0;
 }

@@ -60,9 +60,11 @@ void check_robot(const char* parser, const nldo_design::Robot& r) {
   if (static_cast<int>(r.joint_types.size()) != r.n) violated(parser, "joint_types size");
   for (const std::string& t : r.joint_types)
     if (t != "revolute" && t != "prismatic") violated(parser, "joint type '" + t + "'");
-  if (r.q_min.size() != n || r.q_max.size() != n || r.qd_max.size() != n || r.tau_max.size() != n) violated(parser, "limit sizes");
+  if (r.q_min.size() != n || r.q_max.size() != n || r.qd_max.size() != n || r.tau_max.size() != n)
+    violated(parser, "limit sizes");
   if (!finite_or_nan_limits_ordered(r.q_min, r.q_max)) violated(parser, "q_min > q_max");
-  if (r.kind == nldo_design::RobotKind::kChain && static_cast<int>(r.links.size()) != r.n) violated(parser, "links size");
+  if (r.kind == nldo_design::RobotKind::kChain && static_cast<int>(r.links.size()) != r.n)
+    violated(parser, "links size");
   for (const auto& l : r.links) {
     if (!std::isfinite(l.mass) || l.mass < 0) violated(parser, "link mass not finite and >= 0");
     for (double v : l.inertia)
@@ -70,9 +72,11 @@ void check_robot(const char* parser, const nldo_design::Robot& r) {
   }
 }
 
-void check_error_names_origin(const char* parser, const std::string& message, const std::string& origin) {
+void check_error_names_origin(const char* parser, const std::string& message,
+                              const std::string& origin) {
   if (message.empty()) violated(parser, "empty error message");
-  if (message.compare(0, origin.size(), origin) != 0) violated(parser, "error does not start with the origin: " + message);
+  if (message.compare(0, origin.size(), origin) != 0)
+    violated(parser, "error does not start with the origin: " + message);
 }
 
 void fuzz_can(const std::string& text) {
@@ -80,7 +84,9 @@ void fuzz_can(const std::string& text) {
   const nldo::hal::can::ConfigError e = nldo::hal::can::parse_can_config(text.c_str(), c);
   if (e.ok()) {
     const nldo::hal::can::ConfigError v = nldo::hal::can::validate(c, c.drive_count);
-    if (!v.ok()) violated("can", std::string("accepted a configuration validate() refuses: ") + v.detail.c_str());
+    if (!v.ok())
+      violated("can",
+               std::string("accepted a configuration validate() refuses: ") + v.detail.c_str());
     char report[4096];
     nldo::hal::can::format_bus_load_report(c, report, sizeof report);
   } else if (e.detail.c_str()[0] == '\0') {
@@ -110,7 +116,8 @@ void fuzz_spec(const std::string& text, int robot) {
     const nldo_design::Spec& v = s.value();
     if (v.q_min.size() != 0 && v.q_min.size() != n) violated("spec", "q_min size");
     if (v.q_max.size() != 0 && v.q_max.size() != n) violated("spec", "q_max size");
-    if (v.y_given.size() != 0 && (v.y_given.rows() != n || v.y_given.cols() != n)) violated("spec", "y size");
+    if (v.y_given.size() != 0 && (v.y_given.rows() != n || v.y_given.cols() != n))
+      violated("spec", "y size");
   } else {
     check_error_names_origin("spec", s.error().message, "spec.json");
   }
@@ -119,9 +126,11 @@ void fuzz_spec(const std::string& text, int robot) {
 void fuzz_app(const std::string& text, int backend) {
   constexpr const char* kBackends[] = {"sim", "can", "omni"};
   nldo::fw::linux_app::AppConfig c;
-  const nldo::fw::linux_app::ConfigStatus st = nldo::fw::linux_app::parse_app_config(text, kBackends[backend], c);
+  const nldo::fw::linux_app::ConfigStatus st =
+      nldo::fw::linux_app::parse_app_config(text, kBackends[backend], c);
   if (st.ok) {
-    if (c.backend != kBackends[backend]) violated("app", "accepted a file for backend '" + c.backend + "'");
+    if (c.backend != kBackends[backend])
+      violated("app", "accepted a file for backend '" + c.backend + "'");
   } else if (st.error.empty()) {
     violated("app", "error without a message");
   }
@@ -132,13 +141,16 @@ void fuzz_omni(const std::string& text) {
   std::string error;
   if (nldo::hal::omni::parse_omni_calibration(text, c, error)) {
     const char* invalid = nldo::hal::omni::validate(c);
-    if (invalid[0] != '\0') violated("omni", std::string("accepted a calibration validate() refuses: ") + invalid);
+    if (invalid[0] != '\0')
+      violated("omni", std::string("accepted a calibration validate() refuses: ") + invalid);
     // What a calibration tool writes back must read as the same calibration.
     nldo::hal::omni::OmniCalibration again;
     std::string error2;
     const std::string written = nldo::hal::omni::omni_calibration_to_json(c);
-    if (!nldo::hal::omni::parse_omni_calibration(written, again, error2)) violated("omni", "written calibration does not parse: " + error2);
-    if (nldo::hal::omni::omni_calibration_to_json(again) != written) violated("omni", "calibration does not round-trip");
+    if (!nldo::hal::omni::parse_omni_calibration(written, again, error2))
+      violated("omni", "written calibration does not parse: " + error2);
+    if (nldo::hal::omni::omni_calibration_to_json(again) != written)
+      violated("omni", "calibration does not round-trip");
   } else if (error.empty()) {
     violated("omni", "error without a message");
   }
@@ -147,15 +159,19 @@ void fuzz_omni(const std::string& text) {
 void fuzz_urdf(const std::string& text, int variant) {
   constexpr const char* kBase[] = {"base_link", "pedestal", "link1", "base_link"};
   constexpr const char* kTip[] = {"tool0", "link6", "link3", "wrist_camera"};
-  const auto r = nldo_design::robot_from_urdf(text, "fuzz.urdf", kBase[variant], kTip[variant], Eigen::Vector3d(0, 0, -9.81));
+  const auto r = nldo_design::robot_from_urdf(text, "fuzz.urdf", kBase[variant], kTip[variant],
+                                              Eigen::Vector3d(0, 0, -9.81));
   if (r.ok()) {
     const nldo_design::Robot& rb = r.value();
-    if (rb.n < 1 || static_cast<int>(rb.links.size()) != rb.n || static_cast<int>(rb.joint_types.size()) != rb.n ||
+    if (rb.n < 1 || static_cast<int>(rb.links.size()) != rb.n ||
+        static_cast<int>(rb.joint_types.size()) != rb.n ||
         static_cast<int>(rb.joint_names.size()) != rb.n)
       violated("urdf", "sizes");
     for (const auto& l : rb.links) {
       if (!std::isfinite(l.mass) || l.mass < 0) violated("urdf", "link mass");
-      if (!std::isfinite(l.alpha) || !std::isfinite(l.a) || !std::isfinite(l.d) || !std::isfinite(l.theta)) violated("urdf", "DH parameter");
+      if (!std::isfinite(l.alpha) || !std::isfinite(l.a) || !std::isfinite(l.d) ||
+          !std::isfinite(l.theta))
+        violated("urdf", "DH parameter");
     }
   } else {
     check_error_names_origin("urdf", r.error().message, "fuzz.urdf");
@@ -166,8 +182,8 @@ void fuzz_log(const std::string& text) {
   const auto r = nldo::sim::ident::parse_log(text, "log.csv");
   if (r.ok()) {
     for (const auto& row : r.value().rows)
-      if (!std::isfinite(row.t_s) || !std::isfinite(row.q1_rad) || !std::isfinite(row.q3_rad) || !std::isfinite(row.tau1_nm) ||
-          !std::isfinite(row.tau3_nm))
+      if (!std::isfinite(row.t_s) || !std::isfinite(row.q1_rad) || !std::isfinite(row.q3_rad) ||
+          !std::isfinite(row.tau1_nm) || !std::isfinite(row.tau3_nm))
         violated("log", "non-finite value accepted");
   } else {
     check_error_names_origin("log", r.error().message, "log.csv");

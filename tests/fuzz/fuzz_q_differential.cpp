@@ -39,8 +39,9 @@ struct Case {
 };
 
 [[noreturn]] void fail(const Case& c, const char* what, long double got, long double want) {
-  std::fprintf(stderr, "fuzz_q_differential: %s: %s at F=%d a=%lld b=%lld: got %.21Lg, want %.21Lg\n",
-               c.op, what, c.f, static_cast<long long>(c.a), static_cast<long long>(c.b), got, want);
+  std::fprintf(stderr,
+               "fuzz_q_differential: %s: %s at F=%d a=%lld b=%lld: got %.21Lg, want %.21Lg\n", c.op,
+               what, c.f, static_cast<long long>(c.a), static_cast<long long>(c.b), got, want);
   std::fflush(stderr);
   __builtin_trap();
 }
@@ -60,10 +61,12 @@ void preset(std::uint32_t base) {
 }
 void check_events(const Case& c, const Events& e) {
   const nldo::fixed::ArithmeticCounters& k = nldo::fixed::counters();
-  if (k.saturations != plus_saturating(e.base, e.sat)) fail(c, "saturations counter", k.saturations, plus_saturating(e.base, e.sat));
+  if (k.saturations != plus_saturating(e.base, e.sat))
+    fail(c, "saturations counter", k.saturations, plus_saturating(e.base, e.sat));
   if (k.divisions_by_zero != plus_saturating(e.base, e.dbz))
     fail(c, "divisions_by_zero counter", k.divisions_by_zero, plus_saturating(e.base, e.dbz));
-  if (k.domain_errors != plus_saturating(e.base, e.dom)) fail(c, "domain_errors counter", k.domain_errors, plus_saturating(e.base, e.dom));
+  if (k.domain_errors != plus_saturating(e.base, e.dom))
+    fail(c, "domain_errors counter", k.domain_errors, plus_saturating(e.base, e.dom));
 }
 
 // Exact value -> int32 raw, saturating and counting.
@@ -131,8 +134,10 @@ template <int To, int From>
 void check_q_cast(const Case& c, std::int32_t a, std::uint32_t base) {
   Events e{base};
   i128 want;
-  if constexpr (To >= From) want = i128{a} * (i128{1} << (To - From));
-  else want = div_nearest_away(a, i128{1} << (From - To));
+  if constexpr (To >= From)
+    want = i128{a} * (i128{1} << (To - From));
+  else
+    want = div_nearest_away(a, i128{1} << (From - To));
   const std::int32_t w = saturate(want, e);
   preset(base);
   const Q<To> got = nldo::fixed::q_cast<To>(q<From>(a));
@@ -145,13 +150,15 @@ void check_q_cast(const Case& c, std::int32_t a, std::uint32_t base) {
 }
 
 // A bound check for a transcendental result: |got - exact| <= bound (all in LSB).
-void expect_within(const Case& c, const char* what, std::int32_t got, long double exact_lsb, long double bound) {
+void expect_within(const Case& c, const char* what, std::int32_t got, long double exact_lsb,
+                   long double bound) {
   const long double err = std::fabs(static_cast<long double>(got) - exact_lsb);
   if (!(err <= bound)) fail(c, what, got, exact_lsb);
 }
 
 template <int F>
-void run(std::uint8_t op, std::int32_t a, std::int32_t b, const std::uint8_t* bytes8, std::uint32_t base) {
+void run(std::uint8_t op, std::int32_t a, std::int32_t b, const std::uint8_t* bytes8,
+         std::uint32_t base) {
   constexpr i128 kOne = i128{1} << F;
   Events e{base};
   preset(base);
@@ -172,7 +179,10 @@ void run(std::uint8_t op, std::int32_t a, std::int32_t b, const std::uint8_t* by
     }
     case 2:
     case 3: {  // *, and * by a signed power of two (exact ties: the rounding rule itself)
-      const std::int32_t bb = op % 24 == 2 ? b : static_cast<std::int32_t>((b & 1 ? -1 : 1) * (std::int64_t{1} << ((b >> 1) & 30)));
+      const std::int32_t bb =
+          op % 24 == 2
+              ? b
+              : static_cast<std::int32_t>((b & 1 ? -1 : 1) * (std::int64_t{1} << ((b >> 1) & 30)));
       const Case c{"a * b", F, a, bb};
       const std::int32_t w = saturate(div_nearest_away(i128{a} * bb, kOne), e);
       expect_raw(c, (q<F>(a) * q<F>(bb)).raw(), w);
@@ -181,7 +191,10 @@ void run(std::uint8_t op, std::int32_t a, std::int32_t b, const std::uint8_t* by
     }
     case 4:
     case 5: {  // /, and / by a signed power of two
-      const std::int32_t bb = op % 24 == 4 ? b : static_cast<std::int32_t>((b & 1 ? -1 : 1) * (std::int64_t{1} << ((b >> 1) & 30)));
+      const std::int32_t bb =
+          op % 24 == 4
+              ? b
+              : static_cast<std::int32_t>((b & 1 ? -1 : 1) * (std::int64_t{1} << ((b >> 1) & 30)));
       const Case c{"a / b", F, a, bb};
       std::int32_t w;
       if (bb == 0) {
@@ -205,8 +218,8 @@ void run(std::uint8_t op, std::int32_t a, std::int32_t b, const std::uint8_t* by
     case 7: {  // comparisons: the order of the raw integers, no event
       const Case c{"comparisons", F, a, b};
       const Q<F> x = q<F>(a), y = q<F>(b);
-      if ((x == y) != (a == b) || (x != y) != (a != b) || (x < y) != (a < b) || (x <= y) != (a <= b) ||
-          (x > y) != (a > b) || (x >= y) != (a >= b))
+      if ((x == y) != (a == b) || (x != y) != (a != b) || (x < y) != (a < b) ||
+          (x <= y) != (a <= b) || (x > y) != (a > b) || (x >= y) != (a >= b))
         fail(c, "comparison", 0, 0);
       expect_raw(c, min(x, y).raw(), a < b ? a : b);
       expect_raw(c, max(x, y).raw(), a < b ? b : a);
@@ -225,7 +238,8 @@ void run(std::uint8_t op, std::int32_t a, std::int32_t b, const std::uint8_t* by
       const Q<F> y = (((q<F>(a) + q<F>(b)) - q<F>(a)) * q<F>(b)) / q<F>(a);
       expect_raw(c, x.raw(), y.raw());
       const nldo::fixed::ArithmeticCounters& k = nldo::fixed::counters();
-      if (k.saturations != after.saturations || k.divisions_by_zero != after.divisions_by_zero || k.domain_errors != after.domain_errors)
+      if (k.saturations != after.saturations || k.divisions_by_zero != after.divisions_by_zero ||
+          k.domain_errors != after.domain_errors)
         fail(c, "compound counters", 0, 0);
       break;
     }
@@ -244,7 +258,10 @@ void run(std::uint8_t op, std::int32_t a, std::int32_t b, const std::uint8_t* by
     case 10: {  // double -> Q at and next to a tie: (a + 1/2) / 2^F, then one ulp either side
       const Case c{"Q(tie)", F, a, b};
       const double tie = std::ldexp(static_cast<double>(a) + 0.5, -F);
-      const double v = (b & 3) == 0 ? tie : ((b & 3) == 1 ? std::nextafter(tie, 1e300) : ((b & 3) == 2 ? std::nextafter(tie, -1e300) : -tie));
+      const double v = (b & 3) == 0
+                           ? tie
+                           : ((b & 3) == 1 ? std::nextafter(tie, 1e300)
+                                           : ((b & 3) == 2 ? std::nextafter(tie, -1e300) : -tie));
       const std::int32_t w = from_real_ref<F>(static_cast<long double>(v), e);
       expect_raw(c, Q<F>(v).raw(), w);
       check_events(c, e);
@@ -269,12 +286,30 @@ void run(std::uint8_t op, std::int32_t a, std::int32_t b, const std::uint8_t* by
       const unsigned kind = static_cast<unsigned>(b) % 6;
       std::int32_t got, w;
       switch (kind) {
-        case 0: w = saturate(i128{i64} * kOne, e); got = Q<F>(i64).raw(); break;
-        case 1: w = saturate(i128{a} * kOne, e); got = Q<F>(a).raw(); break;
-        case 2: w = saturate(i128{static_cast<std::uint64_t>(i64)} * kOne, e); got = Q<F>(static_cast<std::uint64_t>(i64)).raw(); break;
-        case 3: w = saturate(i128{static_cast<std::uint32_t>(a)} * kOne, e); got = Q<F>(static_cast<std::uint32_t>(a)).raw(); break;
-        case 4: w = saturate(i128{static_cast<std::int8_t>(a)} * kOne, e); got = Q<F>(static_cast<std::int8_t>(a)).raw(); break;
-        default: w = saturate(i128{static_cast<std::uint16_t>(a)} * kOne, e); got = Q<F>(static_cast<std::uint16_t>(a)).raw(); break;
+        case 0:
+          w = saturate(i128{i64} * kOne, e);
+          got = Q<F>(i64).raw();
+          break;
+        case 1:
+          w = saturate(i128{a} * kOne, e);
+          got = Q<F>(a).raw();
+          break;
+        case 2:
+          w = saturate(i128{static_cast<std::uint64_t>(i64)} * kOne, e);
+          got = Q<F>(static_cast<std::uint64_t>(i64)).raw();
+          break;
+        case 3:
+          w = saturate(i128{static_cast<std::uint32_t>(a)} * kOne, e);
+          got = Q<F>(static_cast<std::uint32_t>(a)).raw();
+          break;
+        case 4:
+          w = saturate(i128{static_cast<std::int8_t>(a)} * kOne, e);
+          got = Q<F>(static_cast<std::int8_t>(a)).raw();
+          break;
+        default:
+          w = saturate(i128{static_cast<std::uint16_t>(a)} * kOne, e);
+          got = Q<F>(static_cast<std::uint16_t>(a)).raw();
+          break;
       }
       expect_raw(c, got, w);
       check_events(c, e);
@@ -288,13 +323,17 @@ void run(std::uint8_t op, std::int32_t a, std::int32_t b, const std::uint8_t* by
     case 13: {  // Q -> double (exact), Q -> float (one IEEE rounding), Q -> int (toward zero)
       const Case c{"Q -> double, float, int", F, a, 0};
       const double d = static_cast<double>(q<F>(a));
-      if (static_cast<long double>(d) != std::ldexp(static_cast<long double>(a), -F)) fail(c, "to double", static_cast<long double>(d), std::ldexp(static_cast<long double>(a), -F));
+      if (static_cast<long double>(d) != std::ldexp(static_cast<long double>(a), -F))
+        fail(c, "to double", static_cast<long double>(d),
+             std::ldexp(static_cast<long double>(a), -F));
       // int -> float rounds once to nearest even; the power-of-two scale is then exact.
       const float want_f = static_cast<float>(a) * std::ldexp(1.0f, -F);
       const float got_f = static_cast<float>(q<F>(a));
-      if (std::memcmp(&want_f, &got_f, sizeof got_f) != 0) fail(c, "to float", static_cast<long double>(got_f), static_cast<long double>(want_f));
+      if (std::memcmp(&want_f, &got_f, sizeof got_f) != 0)
+        fail(c, "to float", static_cast<long double>(got_f), static_cast<long double>(want_f));
       const int got_i = Eigen::internal::cast<Q<F>, int>(q<F>(a));
-      if (got_i != static_cast<int>(i128{a} / kOne)) fail(c, "to int", got_i, static_cast<long double>(i128{a} / kOne));
+      if (got_i != static_cast<int>(i128{a} / kOne))
+        fail(c, "to int", got_i, static_cast<long double>(i128{a} / kOne));
       if (Eigen::internal::cast<Q<F>, double>(q<F>(a)) != d) fail(c, "Eigen cast to double", 0, 0);
       check_events(c, e);
       break;
@@ -308,7 +347,9 @@ void run(std::uint8_t op, std::int32_t a, std::int32_t b, const std::uint8_t* by
       } else {
         const i128 n4 = 4 * (i128{a} << F);
         const i128 r2 = 2 * i128{r.raw()};
-        if (r.raw() < 0 || (r2 > 0 && (r2 - 1) * (r2 - 1) > n4) || n4 > (r2 + 1) * (r2 + 1)) fail(c, "not correctly rounded", r.raw(), std::sqrt(std::ldexp(static_cast<long double>(a), F)));
+        if (r.raw() < 0 || (r2 > 0 && (r2 - 1) * (r2 - 1) > n4) || n4 > (r2 + 1) * (r2 + 1))
+          fail(c, "not correctly rounded", r.raw(),
+               std::sqrt(std::ldexp(static_cast<long double>(a), F)));
       }
       check_events(c, e);
       break;
@@ -338,15 +379,19 @@ void run(std::uint8_t op, std::int32_t a, std::int32_t b, const std::uint8_t* by
         check_events(c, e);
         break;
       }
-      const long double exact = std::ldexp(std::atan2(static_cast<long double>(a), static_cast<long double>(b)), F);
-      const long double limit = exact > 0 ? static_cast<long double>(INT32_MAX) : static_cast<long double>(INT32_MIN);
+      const long double exact =
+          std::ldexp(std::atan2(static_cast<long double>(a), static_cast<long double>(b)), F);
+      const long double limit =
+          exact > 0 ? static_cast<long double>(INT32_MAX) : static_cast<long double>(INT32_MIN);
       if (std::fabs(exact) > std::fabs(limit) + kBound) {  // certainly out of range
         ++e.sat;
         expect_raw(c, r.raw(), exact > 0 ? INT32_MAX : INT32_MIN);
         check_events(c, e);
-      } else if (std::fabs(exact) >= std::fabs(limit) - kBound) {  // at the edge: either, consistently
+      } else if (std::fabs(exact) >=
+                 std::fabs(limit) - kBound) {  // at the edge: either, consistently
         const std::int32_t edge = exact > 0 ? INT32_MAX : INT32_MIN;
-        const bool saturated = base != UINT32_MAX ? nldo::fixed::counters().saturations != base : r.raw() == edge;
+        const bool saturated =
+            base != UINT32_MAX ? nldo::fixed::counters().saturations != base : r.raw() == edge;
         if (saturated) {
           expect_raw(c, r.raw(), edge);
           ++e.sat;
@@ -398,7 +443,8 @@ void run(std::uint8_t op, std::int32_t a, std::int32_t b, const std::uint8_t* by
       nldo::fixed::detail::g_arithmetic_counters = nldo::fixed::ArithmeticCounters{s, d, base};
       const std::uint64_t sum = std::uint64_t{s} + d + base;
       const std::uint32_t want = sum > UINT32_MAX ? UINT32_MAX : static_cast<std::uint32_t>(sum);
-      if (nldo::ArithmeticEvents<Q<F>>::count() != want) fail(c, "count", nldo::ArithmeticEvents<Q<F>>::count(), want);
+      if (nldo::ArithmeticEvents<Q<F>>::count() != want)
+        fail(c, "count", nldo::ArithmeticEvents<Q<F>>::count(), want);
       break;
     }
   }
@@ -425,7 +471,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const std::uint8_t op = r[0];
     const int fi = (r[1] & 0x0F) % kFormatCount;
     const unsigned p = r[1] >> 4;  // counter preset: mostly 0, sometimes at the top
-    const std::uint32_t base = p == 15 ? UINT32_MAX : (p == 14 ? UINT32_MAX - 1 : (p == 13 ? UINT32_MAX - 2 : 0));
+    const std::uint32_t base =
+        p == 15 ? UINT32_MAX : (p == 14 ? UINT32_MAX - 1 : (p == 13 ? UINT32_MAX - 2 : 0));
     std::int32_t a, b;
     std::memcpy(&a, r + 2, 4);
     std::memcpy(&b, r + 6, 4);
