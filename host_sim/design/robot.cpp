@@ -149,7 +149,7 @@ std::unique_ptr<DynModel> make_chain(const Robot& r) {
 }
 
 template <int N>
-void validate_chain(const Robot& r) {
+void validate_chain(const Robot& r, const std::string& origin) {
   int bad = -1;
   const nldo::model::ChainError e = nldo::model::validate(chain_description<N>(r), &bad);
   if (e == nldo::model::ChainError::kNone) return;
@@ -164,7 +164,7 @@ void validate_chain(const Robot& r) {
     case nldo::model::ChainError::kNegativeArmature: field += ".armature"; break;
     default: break;
   }
-  fail(r.name + ": " + field + ": " + nldo::model::to_string(e) + " (validate)");
+  fail(origin + ": field '" + field + "': " + nldo::model::to_string(e) + " (validate)");
 }
 
 // --- JSON helpers: every error names the field ---------------------------------------------
@@ -405,13 +405,13 @@ Robot read_robot(const std::string& text, const std::string& origin) {
   }
   if (r.kind == RobotKind::kChain) {
     switch (r.n) {
-      case 1: validate_chain<1>(r); break;
-      case 2: validate_chain<2>(r); break;
-      case 3: validate_chain<3>(r); break;
-      case 4: validate_chain<4>(r); break;
-      case 5: validate_chain<5>(r); break;
-      case 6: validate_chain<6>(r); break;
-      default: validate_chain<7>(r); break;
+      case 1: validate_chain<1>(r, rd.origin); break;
+      case 2: validate_chain<2>(r, rd.origin); break;
+      case 3: validate_chain<3>(r, rd.origin); break;
+      case 4: validate_chain<4>(r, rd.origin); break;
+      case 5: validate_chain<5>(r, rd.origin); break;
+      case 6: validate_chain<6>(r, rd.origin); break;
+      default: validate_chain<7>(r, rd.origin); break;
     }
   }
   return r;

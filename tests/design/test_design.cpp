@@ -238,6 +238,9 @@ TEST(DesignInputs, BadFilesNameTheField) {
   EXPECT_TRUE(parse_robot(chain("1.0", "0.01", "-1.0"), "ok.json").ok());
   EXPECT_NE(expect_error(chain("-1.0", "0.01", "-1.0")).find("links[0].mass"), std::string::npos);
   EXPECT_NE(expect_error(chain("1.0", "-0.01", "-1.0")).find("links[0].inertia"), std::string::npos);
+  // Found by fuzz_parsers: the rigid-body check (here xx > yy + zz) named the robot, not the file.
+  const std::string triangle = expect_error(chain("1.0", "0.05", "-1.0"));
+  EXPECT_EQ(triangle.rfind("bad.json: field 'links[0].inertia': ", 0), 0u) << triangle;
   const std::string empty_ws = expect_error(chain("1.0", "0.01", "2.0"));
   EXPECT_NE(empty_ws.find("limits.position_min[0]"), std::string::npos) << empty_ws;
   EXPECT_NE(empty_ws.find("empty workspace"), std::string::npos);
