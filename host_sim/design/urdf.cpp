@@ -90,6 +90,17 @@ const char* type_name(int t) {
 struct Importer {
   std::string origin;
   urdf::ModelInterfaceSharedPtr model;
+  // urdfdom links hold their children by shared_ptr: a cycle in a (malformed) file would keep
+  // the whole graph alive. The links' own pointers are dropped here, so it is always freed.
+  ~Importer() {
+    if (!model) return;
+    for (auto& entry : model->links_) {
+      if (!entry.second) continue;
+      entry.second->child_links.clear();
+      entry.second->child_joints.clear();
+      entry.second->parent_joint.reset();
+    }
+  }
   [[noreturn]] void fail(const std::string& what) const { detail::fail(origin + ": URDF: " + what); }
 
   // Adds `link` (pose `at`) and every link below it through fixed joints; a moving joint below
@@ -138,6 +149,9 @@ Robot import_chain(const std::string& xml, const std::string& origin, const std:
     const urdf::JointSharedPtr j = l->parent_joint;
     if (!j) im.fail("tip link '" + tip + "' is not below base link '" + base + "'");
     path.insert(path.begin(), j);
+    // More joints than links: the parents loop (a cycle off the root) and never reach base.
+    if (path.size() > im.model->links_.size())
+      im.fail("the links above tip link '" + tip + "' form a cycle (joint '" + j->name + "')");
     l = im.model->getLink(j->parent_link_name);
     if (!l) im.fail("joint '" + j->name + "': parent link '" + j->parent_link_name + "' not found");
   }

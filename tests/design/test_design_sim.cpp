@@ -318,6 +318,24 @@ TEST(DesignUrdf, ChainsErrorsAndFixedMerging) {
   EXPECT_NE(urdf_error("<robot name=\"x\"><oops/></robot").find("not a valid URDF"), std::string::npos);
 }
 
+// Found by fuzz_parsers: joint4's parent set to link6 closes link4 -> link5 -> link6 -> link4,
+// a loop off the root that urdfdom accepts; the walk from the tip to the base never ended.
+TEST(DesignUrdf, ALinkCycleIsAnErrorNotAHang) {
+#ifndef NLDO_DESIGN_HAVE_URDF
+  GTEST_SKIP() << "built without urdfdom";
+#endif
+  std::ifstream f(kHere + "/puma560.urdf");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  std::string xml = ss.str();
+  const std::string from = R"(<parent link="link3"/><child link="link4"/>)";
+  ASSERT_NE(xml.find(from), std::string::npos);
+  xml.replace(xml.find(from), from.size(), R"(<parent link="link6"/><child link="link4"/>)");
+  const std::string e = urdf_error(xml, "base_link", "tool0");
+  EXPECT_EQ(e.rfind("t.urdf", 0), 0u) << e;
+  EXPECT_NE(e.find("form a cycle"), std::string::npos) << e;
+}
+
 TEST(DesignUrdf, RobotFileMustGiveLimitsOfContinuousJoints) {
 #ifndef NLDO_DESIGN_HAVE_URDF
   GTEST_SKIP() << "built without urdfdom";
