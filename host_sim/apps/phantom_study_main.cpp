@@ -260,9 +260,8 @@ int main(int argc, char** argv) {
     std::printf("%s", ph::cli_usage().c_str());
     return 0;
   }
-  const std::string invalid = ph::validate(cli.study);
-  if (!invalid.empty()) {
-    std::fprintf(stderr, "%s: %s\n", kProgram, invalid.c_str());
+  if (const nldo::sim::Status valid = ph::validate(cli.study); !valid) {
+    std::fprintf(stderr, "%s: %s\n", kProgram, valid.error().message.c_str());
     return 2;
   }
   if (!nldo::sim::study::make_output_dir(kProgram, cli.out_dir)) return 4;

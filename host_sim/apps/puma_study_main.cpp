@@ -270,9 +270,8 @@ int main(int argc, char** argv) {
     std::printf("%s", pu::cli_usage().c_str());
     return study::kExitOk;
   }
-  const std::string invalid = pu::validate(cli.study);
-  if (!invalid.empty()) {
-    std::fprintf(stderr, "%s: %s\n", kProgram, invalid.c_str());
+  if (const nldo::sim::Status valid = pu::validate(cli.study); !valid) {
+    std::fprintf(stderr, "%s: %s\n", kProgram, valid.error().message.c_str());
     return study::kExitBadOption;
   }
   if (!study::make_output_dir(kProgram, cli.out_dir)) return study::kExitOutputFailed;

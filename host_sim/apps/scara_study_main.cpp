@@ -281,9 +281,8 @@ int main(int argc, char** argv) {
     std::printf("%s", nldo::sim::cli_usage().c_str());
     return 0;
   }
-  const std::string invalid = nldo::sim::validate(cli.study);
-  if (!invalid.empty()) {
-    std::fprintf(stderr, "nldo_scara_study: %s\n", invalid.c_str());
+  if (const nldo::sim::Status valid = nldo::sim::validate(cli.study); !valid) {
+    std::fprintf(stderr, "nldo_scara_study: %s\n", valid.error().message.c_str());
     return 2;
   }
   if (!nldo::sim::study::make_output_dir("nldo_scara_study", cli.out_dir)) return 4;

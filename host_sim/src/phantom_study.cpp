@@ -49,20 +49,20 @@ double lambda_max_2x2(const SquareMat<double, 2>& a) {
   return disc >= 0.0 ? 0.5 * tr + std::sqrt(disc) : 0.5 * tr;
 }
 
-std::string validate(const PhantomOptions& o) {
-  if (!(o.period_s > 0.0) || !(o.period_s <= 0.1)) return "sample period must be in (0, 0.1] s";
-  if (o.substeps < 10 || o.substeps > 100000) return "plant substeps must be in [10, 100000]";
-  if (!(o.duration_s > 0.0) || !(o.duration_s <= 1e4)) return "duration must be in (0, 1e4] s";
-  if (!(o.y > 0.0) || !std::isfinite(o.y)) return "y must be finite and > 0";
-  if (!(o.liu_peng_k > 0.0) || !std::isfinite(o.liu_peng_k)) return "Liu & Peng gain must be finite and > 0";
-  if (!(o.katsura_g > 0.0) || !std::isfinite(o.katsura_g)) return "Katsura g_reac must be finite and > 0";
-  if (!(o.payload_mass_kg >= 0.0) || !(o.payload_mass_kg <= 1.0)) return "payload mass must be in [0, 1] kg";
-  if (!(o.kp > 0.0) || !(o.kd > 0.0) || !std::isfinite(o.kp) || !std::isfinite(o.kd)) return "Kp and Kd must be finite and > 0";
+Status validate(const PhantomOptions& o) {
+  if (!(o.period_s > 0.0) || !(o.period_s <= 0.1)) return ToolError{"sample period must be in (0, 0.1] s"};
+  if (o.substeps < 10 || o.substeps > 100000) return ToolError{"plant substeps must be in [10, 100000]"};
+  if (!(o.duration_s > 0.0) || !(o.duration_s <= 1e4)) return ToolError{"duration must be in (0, 1e4] s"};
+  if (!(o.y > 0.0) || !std::isfinite(o.y)) return ToolError{"y must be finite and > 0"};
+  if (!(o.liu_peng_k > 0.0) || !std::isfinite(o.liu_peng_k)) return ToolError{"Liu & Peng gain must be finite and > 0"};
+  if (!(o.katsura_g > 0.0) || !std::isfinite(o.katsura_g)) return ToolError{"Katsura g_reac must be finite and > 0"};
+  if (!(o.payload_mass_kg >= 0.0) || !(o.payload_mass_kg <= 1.0)) return ToolError{"payload mass must be in [0, 1] kg"};
+  if (!(o.kp > 0.0) || !(o.kd > 0.0) || !std::isfinite(o.kp) || !std::isfinite(o.kd)) return ToolError{"Kp and Kd must be finite and > 0"};
   for (int i = 0; i < 2; ++i)
     if (!std::isfinite(o.reference.amplitude[i]) || !std::isfinite(o.reference.frequency[i]) ||
         !std::isfinite(o.reference.offset[i]) || !(o.reference.frequency[i] >= 0.0))
-      return "reference amplitudes, offsets and frequencies must be finite (frequencies >= 0)";
-  return "";
+      return ToolError{"reference amplitudes, offsets and frequencies must be finite (frequencies >= 0)"};
+  return {};
 }
 
 namespace {
@@ -275,8 +275,7 @@ template PhantomResult run_phantom_study_in<Fixed>(const PhantomOptions&);
 template PhantomResult run_phantom_study_in<fixed::Q<24>>(const PhantomOptions&);
 
 PhantomResult run_phantom_study(const PhantomOptions& o) {
-  const std::string invalid = validate(o);
-  if (!invalid.empty()) return failed(o, "invalid options: " + invalid);
+  if (const Status valid = validate(o); !valid) return failed(o, "invalid options: " + valid.error().message);
   switch (o.scalar) {
     case ScalarKind::kDouble: return run_phantom_study_in<double>(o);
     case ScalarKind::kFloat: return run_phantom_study_in<float>(o);

@@ -30,20 +30,20 @@ Vec6 linear_dob_inertia() {
   return m.diagonal();
 }
 
-std::string validate(const PumaOptions& o) {
-  if (!(o.period_s > 0.0) || !(o.period_s <= 0.1)) return "sample period must be in (0, 0.1] s";
-  if (o.substeps < 10 || o.substeps > 100000) return "plant substeps must be in [10, 100000]";
-  if (!(o.duration_s > 0.0) || !(o.duration_s <= 1e4)) return "duration must be in (0, 1e4] s";
+Status validate(const PumaOptions& o) {
+  if (!(o.period_s > 0.0) || !(o.period_s <= 0.1)) return ToolError{"sample period must be in (0, 0.1] s"};
+  if (o.substeps < 10 || o.substeps > 100000) return ToolError{"plant substeps must be in [10, 100000]"};
+  if (!(o.duration_s > 0.0) || !(o.duration_s <= 1e4)) return ToolError{"duration must be in (0, 1e4] s"};
   if (!(o.manoeuvre_s > 0.0) || !(o.manoeuvre_s <= 1e4))
-    return "manoeuvre time must be in (0, 1e4] s";
-  if (!(o.y > 0.0) || !std::isfinite(o.y)) return "y must be finite and > 0";
+    return ToolError{"manoeuvre time must be in (0, 1e4] s"};
+  if (!(o.y > 0.0) || !std::isfinite(o.y)) return ToolError{"y must be finite and > 0"};
   if (!(o.kp > 0.0) || !(o.kv > 0.0) || !std::isfinite(o.kp) || !std::isfinite(o.kv))
-    return "Kp and Kv must be finite and > 0";
+    return ToolError{"Kp and Kv must be finite and > 0"};
   if (!(o.payload.mass_kg >= 0.0) || !(o.payload.mass_kg <= 20.0))
-    return "payload mass must be in [0, 20] kg";
-  if (!(std::fabs(o.payload.offset_m) <= 1.0)) return "payload offset must be in [-1, 1] m";
-  if (!(o.e_bound > 0.0) || !(o.tau_hat_bound > 0.0)) return "divergence bounds must be > 0";
-  return "";
+    return ToolError{"payload mass must be in [0, 20] kg"};
+  if (!(std::fabs(o.payload.offset_m) <= 1.0)) return ToolError{"payload offset must be in [-1, 1] m"};
+  if (!(o.e_bound > 0.0) || !(o.tau_hat_bound > 0.0)) return ToolError{"divergence bounds must be > 0"};
+  return {};
 }
 
 namespace {
@@ -201,8 +201,7 @@ template PumaResult run_puma_study_in<float>(const PumaOptions&);
 template PumaResult run_puma_study_in<Fixed>(const PumaOptions&);
 
 PumaResult run_puma_study(const PumaOptions& o) {
-  const std::string invalid = validate(o);
-  if (!invalid.empty()) return failed(o, "invalid options: " + invalid);
+  if (const Status valid = validate(o); !valid) return failed(o, "invalid options: " + valid.error().message);
   switch (o.scalar) {
     case ScalarKind::kDouble: return run_puma_study_in<double>(o);
     case ScalarKind::kFloat: return run_puma_study_in<float>(o);

@@ -188,21 +188,21 @@ StudyResult config_failure(const StudyOptions& o, const std::string& message) {
 
 }  // namespace
 
-std::string validate(const StudyOptions& o) {
-  if (!(o.period_s > 0.0) || !std::isfinite(o.period_s) || o.period_s > 0.1) return "sample period must be in (0, 0.1] s";
-  if (o.substeps < 10 || o.substeps > 100000) return "plant substeps must be in [10, 100000]";
-  if (!(o.duration_s > 0.0) || !(o.duration_s <= 1e4)) return "duration must be in (0, 1e4] s";
-  if (!(o.settle_s >= 0.0) || !(o.settle_s <= 1e4)) return "settle time must be in [0, 1e4] s";
-  if (!(o.y > 0.0) || !std::isfinite(o.y)) return "y must be finite and > 0";
-  if (!(o.quantization_counts >= 0.0) || !std::isfinite(o.quantization_counts)) return "quantization counts must be >= 0";
-  if (!(o.noise_std >= 0.0) || !std::isfinite(o.noise_std)) return "noise std must be finite and >= 0";
-  if (!(o.ringing_bound >= 0.0) || !(o.ringing_window_s > 0.0)) return "ringing bound must be >= 0 and its window > 0";
-  if (!(o.velocity_noise_std >= 0.0) || !std::isfinite(o.velocity_noise_std)) return "velocity noise std must be finite and >= 0";
+Status validate(const StudyOptions& o) {
+  if (!(o.period_s > 0.0) || !std::isfinite(o.period_s) || o.period_s > 0.1) return ToolError{"sample period must be in (0, 0.1] s"};
+  if (o.substeps < 10 || o.substeps > 100000) return ToolError{"plant substeps must be in [10, 100000]"};
+  if (!(o.duration_s > 0.0) || !(o.duration_s <= 1e4)) return ToolError{"duration must be in (0, 1e4] s"};
+  if (!(o.settle_s >= 0.0) || !(o.settle_s <= 1e4)) return ToolError{"settle time must be in [0, 1e4] s"};
+  if (!(o.y > 0.0) || !std::isfinite(o.y)) return ToolError{"y must be finite and > 0"};
+  if (!(o.quantization_counts >= 0.0) || !std::isfinite(o.quantization_counts)) return ToolError{"quantization counts must be >= 0"};
+  if (!(o.noise_std >= 0.0) || !std::isfinite(o.noise_std)) return ToolError{"noise std must be finite and >= 0"};
+  if (!(o.ringing_bound >= 0.0) || !(o.ringing_window_s > 0.0)) return ToolError{"ringing bound must be >= 0 and its window > 0"};
+  if (!(o.velocity_noise_std >= 0.0) || !std::isfinite(o.velocity_noise_std)) return ToolError{"velocity noise std must be finite and >= 0"};
   for (int i = 0; i < 5; ++i)
-    if (!(o.model_error(i) > 0.0) || !std::isfinite(o.model_error(i))) return "model error factors must be finite and > 0";
+    if (!(o.model_error(i) > 0.0) || !std::isfinite(o.model_error(i))) return ToolError{"model error factors must be finite and > 0"};
   for (int i = 0; i < 4; ++i)
-    if (!(o.torque_limit(i) > 0.0)) return "torque limits must be > 0";
-  return "";
+    if (!(o.torque_limit(i) > 0.0)) return ToolError{"torque limits must be > 0"};
+  return {};
 }
 
 namespace detail {
@@ -221,8 +221,7 @@ model::ScaraLumped scaled_lumped(const model::ScaraLumped& p, const Vec<double, 
 
 template <class Scalar>
 StudyResult run_scara_study(const StudyOptions& o) {
-  const std::string invalid = validate(o);
-  if (!invalid.empty()) return config_failure<Scalar>(o, "invalid options: " + invalid);
+  if (const Status valid = validate(o); !valid) return config_failure<Scalar>(o, "invalid options: " + valid.error().message);
   const model::Scara<Scalar> ctl_model;  // Table 2 nominal
   const model::Scara<double> nominal;
   const model::Scara<double> plant_model(detail::scaled_lumped(nominal.lumped_parameters(), o.model_error));

@@ -396,7 +396,7 @@ TEST(PhantomStudyCli, GoodOptionsParse) {
   EXPECT_FALSE(o.study.friction);
   EXPECT_EQ(o.study.y, 0.03);
   EXPECT_EQ(o.out_dir, "/tmp/x");
-  EXPECT_TRUE(validate(o.study).empty());
+  EXPECT_TRUE(validate(o.study).ok());
   const Result<CliOptions> d = parse({});
   ASSERT_TRUE(d.ok());
   EXPECT_EQ(d.value().cases.size(), 4u);

@@ -387,7 +387,7 @@ TEST(ScaraStudyCli, GoodOptionsParse) {
   EXPECT_EQ(o.study.model_error(4), 1.1);
   EXPECT_EQ(o.study.torque_limit(2), 100.0);
   EXPECT_EQ(o.out_dir, "/tmp/x");
-  EXPECT_TRUE(validate(o.study).empty());
+  EXPECT_TRUE(validate(o.study).ok());
   const Result<CliOptions> d = parse({});
   ASSERT_TRUE(d.ok());
   EXPECT_EQ(d.value().cases.size(), 3u);

@@ -84,6 +84,7 @@
 #include "nldo/model/phantom.hpp"
 #include "nldo_hal/sim/friction.hpp"
 #include "nldo_sim/study_cli.hpp"
+#include "nldo_sim/result.hpp"
 #include "nldo_sim/study_result.hpp"
 
 namespace nldo::sim::phantom {
@@ -193,7 +194,7 @@ struct PhantomResult : study::RunRecord<2> {
 double lambda_max_2x2(const SquareMat<double, 2>& a);
 
 // "" if the options are valid, else what is wrong.
-std::string validate(const PhantomOptions& o);
+Status validate(const PhantomOptions& o);
 
 // Runs one case with the controller in Scalar, whatever o.scalar says (double, float, Fixed,
 // and Q<24> for the test that shows why Fixed is Q<21>).

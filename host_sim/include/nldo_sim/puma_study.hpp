@@ -52,6 +52,7 @@
 #include "nldo/fixed.hpp"
 #include "nldo_sim/puma_plant.hpp"
 #include "nldo_sim/study_cli.hpp"
+#include "nldo_sim/result.hpp"
 #include "nldo_sim/study_result.hpp"
 
 namespace nldo::sim::puma {
@@ -116,7 +117,7 @@ struct PumaResult : study::RunRecord<6> {
 Vec6 linear_dob_inertia();
 
 // "" if the options are valid, else what is wrong.
-std::string validate(const PumaOptions& o);
+Status validate(const PumaOptions& o);
 
 // Runs one case with the controller in Scalar, whatever o.scalar says.
 template <class Scalar>

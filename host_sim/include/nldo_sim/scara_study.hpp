@@ -41,6 +41,7 @@
 #include "nldo/core/types.hpp"
 #include "nldo/model/scara.hpp"
 #include "nldo_sim/study_cli.hpp"
+#include "nldo_sim/result.hpp"
 #include "nldo_sim/study_result.hpp"
 
 namespace nldo::sim {
@@ -143,7 +144,7 @@ inline Vec<double, 4> liu_peng_k() { return (Vec<double, 4>() << 11.60, 38.17, 2
 inline constexpr double kLiuPengY = 95.8;
 
 // Returns an empty string if the options are valid, else what is wrong.
-std::string validate(const StudyOptions& o);
+Status validate(const StudyOptions& o);
 
 namespace detail {
 
