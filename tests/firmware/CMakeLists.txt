@@ -3,6 +3,8 @@
 #
 #   nldo_control_loop_tests            GoogleTest: ControlLoop over SimBackend (faults, reset,
 #                                      telemetry, the study torques bit for bit, no allocation)
+#   nldo_fault_matrix_tests            GoogleTest: every injected fault x SimBackend, CAN master +
+#                                      drive emulator, Omni + simulated device (docs/fault-matrix.md)
 #   nldo_firmware_linux_tests          GoogleTest: config, CLI, jitter histogram, RT verdict,
 #                                      the runner (scripted clock), shutdown on SIGINT, telemetry
 #   firmware.linux_app.run_300_cycles  the real binary, 300 cycles at 1 kHz, --allow-non-rt
@@ -26,6 +28,16 @@ include(${CMAKE_CURRENT_LIST_DIR}/aarch64.cmake)
 
 # The control loop (nldo_fw/control_loop.hpp) over the simulation backend.
 nldo_add_gtest(nldo_control_loop_tests SOURCES test_control_loop.cpp LIBS nldo::sim nldo_hal nldo_firmware)
+# The fault matrix (issue 14): every injected fault x every host backend (SimBackend, the CAN
+# master over the drive emulator, the Omni over the simulated device) through ControlLoop; writes
+# the Markdown table to $NLDO_FAULT_MATRIX_OUT (default below; docs/fault-matrix.md is a copy).
+if(TARGET nldo_omni AND TARGET nldo_can)
+  nldo_add_gtest(nldo_fault_matrix_tests SOURCES test_fault_matrix.cpp
+    LIBS nldo::can_emulator nldo_can nldo::omni nldo_omni_device nldo::sim nldo_hal nldo_firmware)
+  target_include_directories(nldo_fault_matrix_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/can_emulator)
+  target_compile_definitions(nldo_fault_matrix_tests PRIVATE
+    NLDO_FAULT_MATRIX_DEFAULT_OUT="${CMAKE_CURRENT_BINARY_DIR}/fault-matrix.md")
+endif()
 # The Cortex-M SysTick time arithmetic across its wraps (a header of firmware/cortex_m).
 nldo_add_gtest(nldo_systick_time_tests SOURCES test_systick_time.cpp)
 target_include_directories(nldo_systick_time_tests PRIVATE ${PROJECT_SOURCE_DIR}/firmware/cortex_m)
