@@ -26,6 +26,9 @@ include(${CMAKE_CURRENT_LIST_DIR}/aarch64.cmake)
 
 # The control loop (nldo_fw/control_loop.hpp) over the simulation backend.
 nldo_add_gtest(nldo_control_loop_tests SOURCES test_control_loop.cpp LIBS nldo::sim nldo_hal nldo_firmware)
+# Contact reactions (stop 0, stop 1, reflex) of the control loop over SimBackend.
+nldo_add_gtest(nldo_contact_reaction_tests SOURCES test_contact_reactions.cpp
+  LIBS nldo::sim nldo_hal nldo_firmware)
 # The Cortex-M SysTick time arithmetic across its wraps (a header of firmware/cortex_m).
 nldo_add_gtest(nldo_systick_time_tests SOURCES test_systick_time.cpp)
 target_include_directories(nldo_systick_time_tests PRIVATE ${PROJECT_SOURCE_DIR}/firmware/cortex_m)

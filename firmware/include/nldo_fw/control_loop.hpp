@@ -46,6 +46,11 @@
 // empty mask) and backend.disable(), THEN the state (kFault), the error code (latched, see
 // last_error()), the counters (faults, faults_by_code[code]) and the telemetry record.
 //
+// Contact reactions (contact_reaction.hpp, docs/contact.md): an optional Supervisor, called
+// after each controller step with q, qd, tau_d^ and the torque, reports events; the reaction of
+// Config::reaction (none, stop category 0, stop category 1, reflex hold) acts on a collision
+// onset in the same cycle. Without a supervisor the loop is unchanged.
+//
 // Telemetry: one record per cycle of a configured loop into a single-producer single-consumer
 // ring of TelemetryCapacity records (a power of two). When the consumer (a lower-priority task,
 // the host) falls behind, the NEW record is dropped and counted (dropped()); nothing is
@@ -63,6 +68,7 @@
 #include "nldo/core/input_bounds.hpp"
 #include "nldo/core/status.hpp"
 #include "nldo/observer/disturbance_observer.hpp"
+#include "nldo_fw/contact_reaction.hpp"
 #include "nldo_hal/hal.hpp"
 #include "nldo_hal/joint_io.hpp"
 
@@ -104,6 +110,9 @@ enum class LoopError : std::uint8_t {
   kNotHomed,             // a joint not homed while running or enabling (require_homed)
   kControllerFault,      // JointController::step returned an error (see step_error)
   kWriteFailed,          // backend write() failed
+  kCollisionStop0,       // collision, stop category 0: torque off at the detecting cycle
+  kCollisionStop1,       // collision, stop category 1: torque off after the controlled stop
+  kSupervisorFault,      // the supervisor rejected its input or had no hold torque
   kCount,                // sentinel: the number of codes (nldo::code_count<LoopError>())
 };
 
@@ -129,6 +138,9 @@ constexpr const char* to_string(LoopError e) {
     case LoopError::kNotHomed: return "joint not homed";
     case LoopError::kControllerFault: return "controller fault";
     case LoopError::kWriteFailed: return "backend write failed";
+    case LoopError::kCollisionStop0: return "collision: stop category 0";
+    case LoopError::kCollisionStop1: return "collision: stop category 1";
+    case LoopError::kSupervisorFault: return "contact supervisor fault";
     case LoopError::kCount: break;
   }
   return "unknown";
@@ -161,6 +173,8 @@ struct CycleResult {
   bool held = false;                        // stale/missing sample tolerated, torque held
   Vec<Scalar, N> torque = Vec<Scalar, N>::Zero();   // what was written, N.m or N
   Vec<Scalar, N> tau_hat = Vec<Scalar, N>::Zero();  // the controller's tau_d^ (0 if not stepped)
+  ReactionKind reaction = ReactionKind::kNone;      // the reaction in progress or started
+  ReactionEvent<Scalar> event{};                    // the supervisor's event of this cycle
 };
 
 template <class Scalar, int N>
@@ -177,6 +191,8 @@ struct TelemetryRecord {
   Vec<Scalar, N> qd = Vec<Scalar, N>::Zero();
   Vec<Scalar, N> tau_hat = Vec<Scalar, N>::Zero();
   Vec<Scalar, N> torque = Vec<Scalar, N>::Zero();
+  ReactionKind reaction = ReactionKind::kNone;
+  ReactionEvent<Scalar> event{};
 };
 
 // Single-producer (the control cycle) single-consumer ring. Free-running 32-bit indices; the
@@ -239,8 +255,9 @@ class TelemetryRing {
 
 // Controller requirements (JointController satisfies them): Scalar, kDof, Config,
 // configure(const Config&) -> observer::ConfigError, reset(), step(q, qd, ref) -> an output with
-// torque_command, tau_hat and error (StepError).
-template <class Backend, class Controller, std::size_t TelemetryCapacity = 256>
+// torque_command, tau_hat and error (StepError). Supervisor: contact_reaction.hpp.
+template <class Backend, class Controller, std::size_t TelemetryCapacity = 256,
+          class Supervisor = NoSupervisor<typename Controller::Scalar, Controller::kDof>>
 class ControlLoop {
   static_assert(hal::check_backend<Backend>(), "Backend does not implement the HAL (nldo_hal/hal.hpp)");
 
@@ -256,6 +273,7 @@ class ControlLoop {
   using Result = CycleResult<Scalar, kDof>;
   using Record = TelemetryRecord<Scalar, kDof>;
   using Ring = TelemetryRing<Record, TelemetryCapacity>;
+  static constexpr double kMaxStopTimeS = 1e3;  // ReactionConfig::stop_time_s range: [1 us, this]
 
   struct Config {
     // Longest time without a fresh sample, us (backend clock). At 1 kHz, 2500 us tolerates two
@@ -266,16 +284,20 @@ class ControlLoop {
     std::uint32_t max_stale_cycles = 3;
     std::uint32_t enable_mask = hal::all_joints_mask<kDof>();  // joints that get torque
     bool require_homed = true;  // refuse to enable / fault while a joint reports kJointNotHomed
+    ReactionConfig reaction{};  // a kind other than kNone needs a supervisor
   };
 
-  ControlLoop(Backend& backend, Controller& controller) : backend_(backend), controller_(controller) {}
+  // supervisor (optional, the caller's): the contact detection step (contact_reaction.hpp).
+  ControlLoop(Backend& backend, Controller& controller, Supervisor* supervisor = nullptr)
+      : backend_(backend), controller_(controller), supervisor_(supervisor) {}
 
   // kBoot only. Validates the loop configuration, configures the controller, then the backend
   // (the last call that may allocate). Not a fault on failure: nothing is energised.
   LoopError configure(const Config& config, const typename Controller::Config& controller_config) {
     if (state_ != LoopState::kBoot) return LoopError::kWrongState;
     if (config.timeout_us == 0 || config.max_stale_cycles == 0 || config.enable_mask == 0 ||
-        (config.enable_mask & ~hal::all_joints_mask<kDof>()) != 0) {
+        (config.enable_mask & ~hal::all_joints_mask<kDof>()) != 0 ||
+        !reaction_config_ok(config.reaction)) {
       ++counters_.config_rejected;
       return LoopError::kConfigRejected;
     }
@@ -290,6 +312,7 @@ class ControlLoop {
       return LoopError::kBackendConfigFailed;
     }
     config_ = config;
+    stop_time_us_ = static_cast<std::uint64_t>(config.reaction.stop_time_s * 1e6 + 0.5);
     configured_ = true;
     restart_sample_tracking();
     state_ = LoopState::kConfigured;
@@ -328,7 +351,15 @@ class ControlLoop {
 
   // kFault only. Clears the backend's latched fault, then returns to kWaitingForEnable (or to
   // kBoot if the loop was never configured). The next enable needs a new request_enable().
+  // In a reflex hold (kRunning) it ends the hold: zero torque, disable, kWaitingForEnable.
   LoopError reset_fault() {
+    if (state_ == LoopState::kRunning && reaction_ == ReactionKind::kReflexHold) {
+      zero_and_disable();
+      reaction_ = ReactionKind::kNone;
+      state_ = LoopState::kWaitingForEnable;
+      ++reaction_counters_.reflex_resets;
+      return LoopError::kNone;
+    }
     if (state_ != LoopState::kFault) return LoopError::kWrongState;
     if (configured_) {
       const hal::HalStatus h = backend_.reset_fault();
@@ -377,17 +408,36 @@ class ControlLoop {
 
     Command cmd;
     if (state_ == LoopState::kRunning) {
+      if constexpr (Supervisor::kActive) {
+        if (reaction_ == ReactionKind::kStop1 && stop_elapsed_us() >= stop_time_us_) {
+          r.reaction = ReactionKind::kStop1;
+          return fault_result(r, LoopError::kCollisionStop1);
+        }
+      }
       if (held) {
         ++counters_.held_cycles;
         cmd.torque = last_torque_;
+      } else if (Supervisor::kActive && reaction_ == ReactionKind::kReflexHold) {
+        if (!supervisor_->hold_torque(sample_.q, cmd.torque))
+          return fault_result(r, LoopError::kSupervisorFault);
+        ++reaction_counters_.reflex_cycles;
       } else {
-        const auto out = controller_.step(sample_.q, sample_.qd, ref);
+        const bool stopping = Supervisor::kActive && reaction_ == ReactionKind::kStop1;
+        const Reference& used = stopping ? stop_reference() : ref;
+        const auto out = controller_.step(sample_.q, sample_.qd, used);
         r.step_error = out.error;
         if (out.error != StepError::kNone) return fault_result(r, LoopError::kControllerFault);
         ++counters_.running_cycles;
         cmd.torque = out.torque_command;
         r.tau_hat = out.tau_hat;
+        if constexpr (Supervisor::kActive) {
+          if (supervisor_ != nullptr) {
+            const LoopError e2 = supervise(r, cmd.torque);
+            if (e2 != LoopError::kNone) return fault_result(r, e2);
+          }
+        }
       }
+      r.reaction = reaction_;
       cmd.enable_mask = config_.enable_mask;
     }
     r.write_status = backend_.write(cmd);
@@ -408,8 +458,63 @@ class ControlLoop {
   const State& last_sample() const { return sample_; }
   Ring& telemetry() { return telemetry_; }
   const Ring& telemetry() const { return telemetry_; }
+  ReactionKind reaction() const { return reaction_; }  // the reaction in progress (kRunning)
+  const ReactionCounters& reaction_counters() const { return reaction_counters_; }
 
  private:
+  bool reaction_config_ok(const ReactionConfig& c) const {
+    if (static_cast<std::size_t>(c.kind) >= code_count<ReactionKind>()) return false;
+    if (c.kind == ReactionKind::kNone) return true;
+    if (!Supervisor::kActive || supervisor_ == nullptr) return false;
+    return c.kind != ReactionKind::kStop1 ||
+           (is_finite(c.stop_time_s) && c.stop_time_s >= 1e-6 && c.stop_time_s <= kMaxStopTimeS);
+  }
+
+  // The supervisor's verdict on this cycle's step; starts the configured reaction on a
+  // collision onset (at most one reaction per enable). cmd_torque may be replaced.
+  LoopError supervise(Result& r, Vector& cmd_torque) noexcept {
+    const SupervisorVerdict<Scalar> v =
+        supervisor_->observe(sample_.q, sample_.qd, r.tau_hat, cmd_torque);
+    if (v.error != StepError::kNone) return LoopError::kSupervisorFault;
+    r.event = v.event;
+    if (v.event.present) ++reaction_counters_.events;
+    if (!v.collision_onset) return LoopError::kNone;
+    ++reaction_counters_.collision_onsets;
+    if (reaction_ != ReactionKind::kNone || config_.reaction.kind == ReactionKind::kNone)
+      return LoopError::kNone;
+    reaction_ = config_.reaction.kind;
+    ++reaction_counters_.reactions_by_kind[static_cast<int>(reaction_)];
+    switch (reaction_) {
+      case ReactionKind::kStop0:
+        r.reaction = reaction_;
+        return LoopError::kCollisionStop0;
+      case ReactionKind::kStop1:
+        stop_start_us_ = backend_.now_us();
+        stop_ramp_.start(sample_.q, sample_.qd, config_.reaction.stop_time_s);
+        return LoopError::kNone;
+      case ReactionKind::kReflexHold:
+        if (!supervisor_->hold_torque(sample_.q, cmd_torque)) return LoopError::kSupervisorFault;
+        ++reaction_counters_.reflex_cycles;
+        return LoopError::kNone;
+      case ReactionKind::kNone:
+      case ReactionKind::kCount: break;
+    }
+    return LoopError::kNone;
+  }
+
+  // Backend clock, whole microseconds: the torque goes off at the first cycle at or after
+  // stop_time_us_ (stop_time_s rounded to the nearest microsecond) from the detection.
+  std::uint64_t stop_elapsed_us() const noexcept {
+    const std::uint64_t now = backend_.now_us();
+    return now > stop_start_us_ ? now - stop_start_us_ : 0u;
+  }
+
+  const Reference& stop_reference() noexcept {
+    ++reaction_counters_.stop1_cycles;
+    stop_reference_ = stop_ramp_.at(static_cast<double>(stop_elapsed_us()) * 1e-6);
+    return stop_reference_;
+  }
+
   LoopError validate(hal::HalStatus read_status, bool& held) {
     bool fresh = true;
     switch (read_status) {
@@ -462,6 +567,8 @@ class ControlLoop {
   LoopError enable_now() {
     if (backend_.enable() != hal::HalStatus::kOk) return LoopError::kEnableFailed;
     controller_.reset();  // tau_d^(0) = 0 at every enable
+    if (supervisor_ != nullptr) supervisor_->reset();
+    reaction_ = ReactionKind::kNone;
     enable_requested_ = false;
     state_ = LoopState::kRunning;
     return LoopError::kNone;
@@ -476,6 +583,7 @@ class ControlLoop {
     if (configured_) write_zero();
     backend_.disable();
     last_torque_.setZero();
+    reaction_ = ReactionKind::kNone;
   }
 
   // Zero torque and disable FIRST, then state, code, counters.
@@ -518,11 +626,14 @@ class ControlLoop {
     rec.qd = sample_.qd;
     rec.tau_hat = r.tau_hat;
     rec.torque = r.torque;
+    rec.reaction = r.reaction;
+    rec.event = r.event;
     telemetry_.push(rec);
   }
 
   Backend& backend_;
   Controller& controller_;
+  Supervisor* supervisor_ = nullptr;
   Config config_{};
   LoopState state_ = LoopState::kBoot;
   LoopError latched_ = LoopError::kNone;
@@ -537,6 +648,12 @@ class ControlLoop {
   std::uint32_t stale_run_ = 0;
   Vector last_torque_ = Vector::Zero();
   LoopCounters counters_{};
+  ReactionKind reaction_ = ReactionKind::kNone;
+  StopRamp<Scalar, kDof> stop_ramp_{};
+  Reference stop_reference_{};
+  std::uint64_t stop_start_us_ = 0;
+  std::uint64_t stop_time_us_ = 0;
+  ReactionCounters reaction_counters_{};
   Ring telemetry_{};
 };
 
