@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <memory>
 
 #include "nldo/nldo.hpp"
@@ -199,6 +200,10 @@ TEST(ContactReactions, StopCategory0IsTorqueOffInTheDetectingCycle) {
   std::uint32_t at = 0;
   const auto r = run_to_detection(*rig, at);
   EXPECT_GE(at, kPushStart);
+  std::printf(
+      "push %.2f N.m on joint %d (3 x collision threshold %.2f): detected %u cycles after its "
+      "start\n",
+      rig->push_torque, kPushedJoint, thresholds().collision_static_pushed, at - kPushStart);
   EXPECT_EQ(r.state, LoopState::kFault);
   EXPECT_EQ(r.error, LoopError::kCollisionStop0);
   EXPECT_EQ(r.reaction, ReactionKind::kStop0);
@@ -251,6 +256,8 @@ TEST(ContactReactions, StopCategory1IsAControlledStopThenTorqueOff) {
   EXPECT_EQ(rig->loop.reaction_counters().stop1_cycles, stop_cycles - 1u);
   // The velocity reference has been ramped down: the arm is slower than at the detection.
   EXPECT_LT(rig->loop.last_sample().qd.cwiseAbs().maxCoeff(), speed_at_detection);
+  std::printf("stop 1 over %u cycles: max|qd| %.3f at the detection, %.3f at torque off\n",
+              stop_cycles, speed_at_detection, rig->loop.last_sample().qd.cwiseAbs().maxCoeff());
   const auto r = rig->cycle();  // stop_time after the detection
   EXPECT_EQ(r.state, LoopState::kFault);
   EXPECT_EQ(r.error, LoopError::kCollisionStop1);
