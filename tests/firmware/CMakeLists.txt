@@ -38,6 +38,9 @@ if(TARGET nldo_omni AND TARGET nldo_can)
   target_compile_definitions(nldo_fault_matrix_tests PRIVATE
     NLDO_FAULT_MATRIX_DEFAULT_OUT="${CMAKE_CURRENT_BINARY_DIR}/fault-matrix.md")
 endif()
+# Contact reactions (stop 0, stop 1, reflex) of the control loop over SimBackend.
+nldo_add_gtest(nldo_contact_reaction_tests SOURCES test_contact_reactions.cpp
+  LIBS nldo::sim nldo_hal nldo_firmware)
 # The Cortex-M SysTick time arithmetic across its wraps (a header of firmware/cortex_m).
 nldo_add_gtest(nldo_systick_time_tests SOURCES test_systick_time.cpp)
 target_include_directories(nldo_systick_time_tests PRIVATE ${PROJECT_SOURCE_DIR}/firmware/cortex_m)
