@@ -68,16 +68,9 @@ Result<CliOptions> parse_cli(int argc, const char* const* argv) {
             return ToolError{"--case must be none, liu-peng, katsura, nldo or all (got '" + value +
                              "')"};
         } else if (name == "--scalar") {
-          if (value == "all")
-            options.scalars = {ScalarKind::kDouble, ScalarKind::kFloat, ScalarKind::kFixed};
-          else if (value == "double")
-            options.scalars = {ScalarKind::kDouble};
-          else if (value == "float")
-            options.scalars = {ScalarKind::kDouble, ScalarKind::kFloat};
-          else if (value == "fixed")
-            options.scalars = {ScalarKind::kDouble, ScalarKind::kFixed};
-          else
-            return ToolError{"--scalar must be double, float, fixed or all (got '" + value + "')"};
+          Result<std::vector<ScalarKind>> scalars = study::parse_scalar_option(value, "fixed");
+          if (!scalars) return scalars.error();
+          options.scalars = std::move(scalars).value();
         } else if (name == "--seed") {
           if (!cli::parse_double(value, d) || d < 0 || d != std::floor(d) || d > 9.0e15)
             return ToolError{"--seed must be a non-negative integer"};

@@ -54,16 +54,9 @@ Result<CliOptions> parse_cli(int argc, const char* const* argv) {
           else
             return ToolError{"--case must be none, liu-peng, nldo or all (got '" + value + "')"};
         } else if (name == "--scalar") {
-          if (value == "all")
-            options.scalars = {ScalarKind::kDouble, ScalarKind::kFloat, ScalarKind::kFixed};
-          else if (value == "double")
-            options.scalars = {ScalarKind::kDouble};
-          else if (value == "float")
-            options.scalars = {ScalarKind::kDouble, ScalarKind::kFloat};
-          else if (value == "q16")
-            options.scalars = {ScalarKind::kDouble, ScalarKind::kFixed};
-          else
-            return ToolError{"--scalar must be double, float, q16 or all (got '" + value + "')"};
+          Result<std::vector<ScalarKind>> scalars = study::parse_scalar_option(value, "q16");
+          if (!scalars) return scalars.error();
+          options.scalars = std::move(scalars).value();
         } else if (name == "--y") {
           if (!cli::parse_double(value, d) || !(d > 0.0))
             return ToolError{"--y must be a number > 0"};

@@ -102,4 +102,12 @@ bool make_output_dir(const char* program, const std::string& dir) {
   return false;
 }
 
+Result<std::vector<ScalarKind>> parse_scalar_option(const std::string& value, const char* fixed_name) {
+  if (value == "all") return std::vector<ScalarKind>{ScalarKind::kDouble, ScalarKind::kFloat, ScalarKind::kFixed};
+  if (value == "double") return std::vector<ScalarKind>{ScalarKind::kDouble};
+  if (value == "float") return std::vector<ScalarKind>{ScalarKind::kDouble, ScalarKind::kFloat};
+  if (value == fixed_name) return std::vector<ScalarKind>{ScalarKind::kDouble, ScalarKind::kFixed};
+  return ToolError{std::string("--scalar must be double, float, ") + fixed_name + " or all (got '" + value + "')"};
+}
+
 }  // namespace nldo::sim::study

@@ -101,7 +101,7 @@ inline constexpr int kFixedFracBits = 21;
 using Fixed = fixed::Q<kFixedFracBits>;
 
 enum class PhantomCase : std::uint8_t { kNone, kLiuPeng, kKatsura, kNldo };
-enum class ScalarKind : std::uint8_t { kDouble, kFloat, kFixed };
+using study::ScalarKind;
 
 inline const char* case_name(PhantomCase c) {
   switch (c) {
@@ -113,14 +113,7 @@ inline const char* case_name(PhantomCase c) {
   return "unknown";
 }
 
-inline const char* scalar_name(ScalarKind s) {
-  switch (s) {
-    case ScalarKind::kDouble: return "double";
-    case ScalarKind::kFloat: return "float";
-    case ScalarKind::kFixed: return "fixed";
-  }
-  return "unknown";
-}
+inline const char* scalar_name(ScalarKind s) { return study::scalar_name(s, "fixed"); }
 
 // The paper's Tables 6 and 7, indexed by PhantomCase (NaN where the paper has no value).
 struct PaperTables {

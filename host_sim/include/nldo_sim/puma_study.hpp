@@ -64,7 +64,7 @@ using Fixed = fixed::Q<kFixedFracBits>;
 inline constexpr double kDesignedY = 23.2;
 
 enum class PumaCase : std::uint8_t { kNone, kLinearDob, kNldo };
-enum class ScalarKind : std::uint8_t { kDouble, kFloat, kFixed };
+using study::ScalarKind;
 
 inline const char* case_name(PumaCase c) {
   switch (c) {
@@ -75,14 +75,7 @@ inline const char* case_name(PumaCase c) {
   return "unknown";
 }
 
-inline const char* scalar_name(ScalarKind s) {
-  switch (s) {
-    case ScalarKind::kDouble: return "double";
-    case ScalarKind::kFloat: return "float";
-    case ScalarKind::kFixed: return "q20";
-  }
-  return "unknown";
-}
+inline const char* scalar_name(ScalarKind s) { return study::scalar_name(s, "q20"); }
 
 struct PumaOptions {
   PumaCase study_case = PumaCase::kNldo;

@@ -63,16 +63,9 @@ inline const char* case_name(StudyCase c) {
 // far below the encoder-level errors of the study. Q16.16 is also what the firmware benchmarks.
 using StudyFixed = fixed::Q<16>;
 
-enum class ScalarKind : std::uint8_t { kDouble, kFloat, kFixed };
+using study::ScalarKind;
 
-inline const char* scalar_name(ScalarKind s) {
-  switch (s) {
-    case ScalarKind::kDouble: return "double";
-    case ScalarKind::kFloat: return "float";
-    case ScalarKind::kFixed: return "q16";
-  }
-  return "unknown";
-}
+inline const char* scalar_name(ScalarKind s) { return study::scalar_name(s, "q16"); }
 
 template <class Scalar>
 constexpr ScalarKind scalar_kind() {

@@ -8,9 +8,11 @@
 #include <functional>
 #include <initializer_list>
 #include <string>
+#include <vector>
 
 #include "nldo_sim/result.hpp"
 #include "nldo_sim/study_io.hpp"
+#include "nldo_sim/study_result.hpp"
 
 namespace nldo::sim::study {
 
@@ -46,6 +48,10 @@ Status parse_study_arguments(
     int argc, const char* const* argv, CommonOptions& common, ScheduleFields schedule,
     std::initializer_list<const char*> flags, std::initializer_list<const char*> with_value,
     const std::function<Status(const std::string& name, const std::string& value)>& take);
+
+// --scalar VALUE: double | float | <fixed_name> | all. Double is always run too: it is the
+// reference the other scalars are compared with. An error names the accepted values.
+Result<std::vector<ScalarKind>> parse_scalar_option(const std::string& value, const char* fixed_name);
 
 // The usage lines of the common options and the exit status, with the defaults given.
 std::string common_usage(const std::string& default_out, double default_duration_s);

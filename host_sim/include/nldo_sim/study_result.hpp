@@ -13,6 +13,19 @@
 
 namespace nldo::sim::study {
 
+// The controller's scalar in a study run. The fixed-point format is each study's own; its
+// name ("q16", "q20", "fixed") is the study's.
+enum class ScalarKind : std::uint8_t { kDouble, kFloat, kFixed };
+
+inline const char* scalar_name(ScalarKind s, const char* fixed_name) {
+  switch (s) {
+    case ScalarKind::kDouble: return "double";
+    case ScalarKind::kFloat: return "float";
+    case ScalarKind::kFixed: return fixed_name;
+  }
+  return "unknown";
+}
+
 template <int N>
 struct SampleRow {
   double t;
