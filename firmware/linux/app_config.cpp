@@ -175,7 +175,7 @@ ConfigStatus parse_app_config(const std::string& json_text, const std::string& e
   json j;
   try {
     j = json::parse(json_text, nullptr, true, /*ignore_comments=*/true);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for a number beyond double
     return {false, std::string("not valid JSON: ") + e.what()};
   }
   AppConfig c;

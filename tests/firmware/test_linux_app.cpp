@@ -64,6 +64,15 @@ std::string valid_with(const std::string& from, const std::string& to) {
 
 app::ConfigStatus parse(const std::string& text, app::AppConfig& c) { return app::parse_app_config(text, "sim", c); }
 
+// Found by fuzz_parsers: a number beyond double's range makes nlohmann's parser throw
+// out_of_range (not parse_error), which escaped parse_app_config. It is an error value now.
+TEST(LinuxAppConfig, NumberBeyondDoubleIsAnErrorNotAnException) {
+  app::AppConfig c;
+  const app::ConfigStatus s = parse(valid_with("\"period_us\": 1000", "\"period_us\": 1e400"), c);
+  EXPECT_FALSE(s.ok);
+  EXPECT_NE(s.error.find("not valid JSON"), std::string::npos) << s.error;
+}
+
 TEST(LinuxAppConfig, MinimalFileGetsTheDocumentedDefaults) {
   app::AppConfig c;
   const app::ConfigStatus s = parse(kValid, c);
