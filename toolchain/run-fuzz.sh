@@ -29,7 +29,10 @@ for t in "${targets[@]}"; do
     failed=$((failed + 1))
     continue
   fi
-  if "$bin" -max_total_time="$seconds" -timeout=20 -rss_limit_mb=2560 -print_final_stats=1 \
+  # A fixed seed: a CI run from a clean clone repeats the same exploration (a slower machine
+  # runs a prefix of it), so its result does not depend on luck. NLDO_FUZZ_SEED=0 picks a
+  # random seed for exploratory runs.
+  if "$bin" -seed="${NLDO_FUZZ_SEED:-1}" -max_total_time="$seconds" -timeout=20 -rss_limit_mb=2560 -print_final_stats=1 \
       -artifact_prefix="$out/" "$out/corpus" "tests/fuzz/corpus/$t" >"$out/log.txt" 2>&1; then
     runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$out/log.txt")
     cov=$(grep -Eo 'cov: [0-9]+' "$out/log.txt" | tail -1 | cut -d' ' -f2)
