@@ -223,18 +223,12 @@ std::vector<std::string> make_plots(const std::string& dir, const std::vector<Ca
   const char* const titles[4] = {"PHANToM: joint positions", "PHANToM: position tracking errors q_ref - q",
                                  "PHANToM: disturbance tau_d and estimate tau_d^",
                                  "PHANToM: disturbance tracking errors tau_d - tau_d^"};
-  for (int k = 0; k < 4; ++k) {
-    spec.file[k] = stems[k];
-    spec.title[k] = titles[k];
-  }
+  plot::name_figures(spec, stems, titles);
   std::vector<plot::FigureSet> sets;
   for (const ScalarKind s : cli.scalars) {
-    plot::FigureSet fs;
-    fs.suffix = s == ScalarKind::kDouble ? "" : std::string("-") + ph::scalar_name(s);
-    fs.scalar_label = s == ScalarKind::kFixed ? std::string("Q") + std::to_string(31 - ph::kFixedFracBits) + "." +
-                                                    std::to_string(ph::kFixedFracBits)
-                                              : ph::scalar_name(s);
-    fs.has.assign(spec.cases.size(), false);
+    plot::FigureSet fs = plot::figure_set(
+        spec, s, ph::scalar_name(s),
+        "Q" + std::to_string(31 - ph::kFixedFracBits) + "." + std::to_string(ph::kFixedFracBits), "-");
     for (const CaseRuns& cr : runs) {
       const std::size_t c = static_cast<std::size_t>(ci(cr.dbl.study_case));
       if (s == ScalarKind::kDouble) fs.has[c] = true;

@@ -233,16 +233,10 @@ std::vector<std::string> make_plots(const std::string& dir, const std::vector<Ca
                                  "PUMA 560: position tracking errors q_ref - q",
                                  "PUMA 560: disturbance tau_d and estimate tau_d^",
                                  "PUMA 560: disturbance tracking errors tau_d - tau_d^"};
-  for (int k = 0; k < 4; ++k) {
-    spec.file[k] = stems[k];
-    spec.title[k] = titles[k];
-  }
+  plot::name_figures(spec, stems, titles);
   std::vector<plot::FigureSet> sets;
   for (const ScalarKind s : cli.scalars) {
-    plot::FigureSet fs;
-    fs.suffix = s == ScalarKind::kDouble ? "" : std::string("_") + pu::scalar_name(s);
-    fs.scalar_label = s == ScalarKind::kFixed ? "Q11.20" : pu::scalar_name(s);
-    fs.has.assign(spec.cases.size(), false);
+    plot::FigureSet fs = plot::figure_set(spec, s, pu::scalar_name(s), "Q11.20");
     for (const CaseRuns& c : cases)
       if (c.have[sk(s)]) fs.has[static_cast<std::size_t>(ci(c.study_case))] = true;
     sets.push_back(fs);

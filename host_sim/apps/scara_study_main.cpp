@@ -250,16 +250,10 @@ std::vector<std::string> make_plots(const std::string& dir, const std::vector<Ca
   const char* const titles[4] = {"Figure 4: joint positions", "Figure 5: position tracking errors q_ref - q",
                                  "Figure 6: disturbance tau_d and estimate tau_d^",
                                  "Figure 7: disturbance tracking errors tau_d - tau_d^"};
-  for (int k = 0; k < 4; ++k) {
-    spec.file[k] = stems[k];
-    spec.title[k] = titles[k];
-  }
+  plot::name_figures(spec, stems, titles);
   std::vector<plot::FigureSet> sets;
   for (const ScalarKind s : cli.scalars) {
-    plot::FigureSet fs;
-    fs.suffix = s == ScalarKind::kDouble ? "" : std::string("_") + nldo::sim::scalar_name(s);
-    fs.scalar_label = s == ScalarKind::kFixed ? "Q16.16" : nldo::sim::scalar_name(s);
-    fs.has.assign(spec.cases.size(), false);
+    plot::FigureSet fs = plot::figure_set(spec, s, nldo::sim::scalar_name(s), "Q16.16");
     for (const CaseRuns& c : cases)
       if (c.have[sk(s)]) fs.has[static_cast<std::size_t>(case_index(c.study_case))] = true;
     sets.push_back(fs);

@@ -53,20 +53,15 @@ Result<CliOptions> parse_cli(int argc, const char* const* argv) {
         }
         double d = 0.0;
         if (name == "--case") {
-          if (value == "all")
-            options.cases = {PhantomCase::kNone, PhantomCase::kLiuPeng, PhantomCase::kKatsura,
-                             PhantomCase::kNldo};
-          else if (value == "none")
-            options.cases = {PhantomCase::kNone};
-          else if (value == "liu-peng")
-            options.cases = {PhantomCase::kLiuPeng};
-          else if (value == "katsura")
-            options.cases = {PhantomCase::kKatsura};
-          else if (value == "nldo")
-            options.cases = {PhantomCase::kNldo};
-          else
-            return ToolError{"--case must be none, liu-peng, katsura, nldo or all (got '" + value +
-                             "')"};
+          Result<std::vector<PhantomCase>> parsed_cases =
+              study::parse_case_option<PhantomCase>(value, {
+                  {"none", PhantomCase::kNone},
+                  {"liu-peng", PhantomCase::kLiuPeng},
+                  {"katsura", PhantomCase::kKatsura},
+                  {"nldo", PhantomCase::kNldo},
+              });
+          if (!parsed_cases) return parsed_cases.error();
+          options.cases = std::move(parsed_cases).value();
         } else if (name == "--scalar") {
           Result<std::vector<ScalarKind>> scalars = study::parse_scalar_option(value, "fixed");
           if (!scalars) return scalars.error();

@@ -45,16 +45,12 @@ Result<CliOptions> parse_cli(int argc, const char* const* argv) {
         if (name == "--no-friction") {
           s.friction = false;
         } else if (name == "--case") {
-          if (value == "all")
-            options.cases = {PumaCase::kNone, PumaCase::kLinearDob, PumaCase::kNldo};
-          else if (value == "none")
-            options.cases = {PumaCase::kNone};
-          else if (value == "linear-dob")
-            options.cases = {PumaCase::kLinearDob};
-          else if (value == "nldo")
-            options.cases = {PumaCase::kNldo};
-          else
-            return ToolError{"--case must be none, linear-dob, nldo or all (got '" + value + "')"};
+          Result<std::vector<PumaCase>> parsed_cases =
+              study::parse_case_option<PumaCase>(value, {{"none", PumaCase::kNone},
+                                                         {"linear-dob", PumaCase::kLinearDob},
+                                                         {"nldo", PumaCase::kNldo}});
+          if (!parsed_cases) return parsed_cases.error();
+          options.cases = std::move(parsed_cases).value();
         } else if (name == "--scalar") {
           Result<std::vector<ScalarKind>> scalars = study::parse_scalar_option(value, "q20");
           if (!scalars) return scalars.error();

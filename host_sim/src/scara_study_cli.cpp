@@ -43,16 +43,14 @@ Result<CliOptions> parse_cli(int argc, const char* const* argv) {
       [&](const std::string& name, const std::string& value) -> Status {
         double d = 0.0;
         if (name == "--case") {
-          if (value == "all")
-            options.cases = {StudyCase::kNone, StudyCase::kLiuPeng, StudyCase::kNldo};
-          else if (value == "none")
-            options.cases = {StudyCase::kNone};
-          else if (value == "liu-peng")
-            options.cases = {StudyCase::kLiuPeng};
-          else if (value == "nldo")
-            options.cases = {StudyCase::kNldo};
-          else
-            return ToolError{"--case must be none, liu-peng, nldo or all (got '" + value + "')"};
+          Result<std::vector<StudyCase>> parsed_cases =
+              study::parse_case_option<StudyCase>(value, {
+                  {"none", StudyCase::kNone},
+                  {"liu-peng", StudyCase::kLiuPeng},
+                  {"nldo", StudyCase::kNldo},
+              });
+          if (!parsed_cases) return parsed_cases.error();
+          options.cases = std::move(parsed_cases).value();
         } else if (name == "--scalar") {
           Result<std::vector<ScalarKind>> scalars = study::parse_scalar_option(value, "q16");
           if (!scalars) return scalars.error();

@@ -171,4 +171,20 @@ std::vector<std::string> make_plots(const std::string& dir, const FigureSpec& sp
   return figure_files(spec, sets);
 }
 
+void name_figures(FigureSpec& spec, const char* const (&stems)[4], const char* const (&titles)[4]) {
+  for (int k = 0; k < 4; ++k) {
+    spec.file[k] = stems[k];
+    spec.title[k] = titles[k];
+  }
+}
+
+FigureSet figure_set(const FigureSpec& spec, study::ScalarKind s, const std::string& name,
+                     const std::string& fixed_label, const char* separator) {
+  FigureSet fs;
+  fs.suffix = s == study::ScalarKind::kDouble ? "" : separator + name;
+  fs.scalar_label = s == study::ScalarKind::kFixed ? fixed_label : name;
+  fs.has.assign(spec.cases.size(), false);
+  return fs;
+}
+
 }  // namespace nldo::sim::plot

@@ -53,6 +53,30 @@ Status parse_study_arguments(
 // reference the other scalars are compared with. An error names the accepted values.
 Result<std::vector<ScalarKind>> parse_scalar_option(const std::string& value, const char* fixed_name);
 
+// One accepted value of --case: its name on the command line and the study's case.
+template <typename Case>
+struct CaseName {
+  const char* name;
+  Case value;
+};
+
+// --case VALUE: one of `cases` by name, or "all" (every case, in the order given). An error
+// names the accepted values.
+template <typename Case>
+Result<std::vector<Case>> parse_case_option(const std::string& value,
+                                            std::initializer_list<CaseName<Case>> cases) {
+  std::vector<Case> all;
+  std::string accepted;
+  for (const CaseName<Case>& c : cases) {
+    if (value == c.name) return std::vector<Case>{c.value};
+    all.push_back(c.value);
+    accepted += std::string(c.name) + ", ";
+  }
+  if (value == "all") return all;
+  return ToolError{"--case must be " + accepted.substr(0, accepted.size() - 2) + " or all (got '" +
+                   value + "')"};
+}
+
 // The usage lines of the common options and the exit status, with the defaults given.
 std::string common_usage(const std::string& default_out, double default_duration_s);
 

@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "nldo_sim/study_result.hpp"
+
 namespace nldo::sim::plot {
 
 struct JointAxis {
@@ -45,6 +47,15 @@ struct FigureSet {
   std::string scalar_label;  // for the titles
   std::vector<bool> has;     // per spec case: that run exists
 };
+
+// Names the four figures (PNG stems and titles) in the order listed at the top.
+void name_figures(FigureSpec& spec, const char* const (&stems)[4], const char* const (&titles)[4]);
+
+// The figure set of one scalar: CSV and PNG suffix "" for double, else separator + name; in the
+// titles `fixed_label` (e.g. "Q16.16") for fixed point, else the name; has[] sized to the
+// spec's cases with none marked yet.
+FigureSet figure_set(const FigureSpec& spec, study::ScalarKind s, const std::string& name,
+                     const std::string& fixed_label, const char* separator = "_");
 
 std::string gnuplot_script(const FigureSpec& spec, const std::vector<FigureSet>& sets);
 
