@@ -8,6 +8,11 @@
 //   a + b, a - b, -a     exact in Q (no saturation): err adds;
 //   a * b                one rounding to nearest (<= 1/2 LSB), none when a factor is an exact
 //                        integer (+-1, 0, 2 ...): err = |a| eb + |b| ea + ea eb (+ 1/2 LSB);
+//   a / b                one rounding (1/2 LSB); for |b| >= bmin > eb over the interval,
+//                        err = (ea + |a| eb / bmin) / (bmin - eb) + 1/2 LSB; a divisor interval
+//                        that can reach 0 gives an unbounded result (nothing is certified);
+//   a > b                true only when it holds for every Q value in both intervals (so a
+//                        pivot test that is not certain fails, as for a singular matrix);
 //   from_double(c)       the exact rounding error |round(c 2^F) 2^-F - c| of that constant;
 //   sin, cos             <= 1/2 + 2.3e-5 LSB of the function of the Q argument, plus the
 //                        argument's own error (both have Lipschitz constant 1).
@@ -111,6 +116,18 @@ class QErrorBound {
     const double rounding = a.exact_integer() || b.exact_integer() ? 0.0 : 0.5 * detail::g_q_error_bound_context.lsb;
     return make(lo, hi, a.magnitude() * b.err_ + b.magnitude() * a.err_ + a.err_ * b.err_ + rounding);
   }
+  friend QErrorBound operator/(const QErrorBound& a, const QErrorBound& b) {
+    const double inf = HUGE_VAL;
+    const double b_min = b.lo_ > 0.0 ? b.lo_ : (b.hi_ < 0.0 ? -b.hi_ : 0.0);
+    if (!(b_min > b.err_)) return make(-inf, inf, inf);
+    const double p0 = a.lo_ / b.lo_, p1 = a.lo_ / b.hi_, p2 = a.hi_ / b.lo_, p3 = a.hi_ / b.hi_;
+    const double lo = std::fmin(std::fmin(p0, p1), std::fmin(p2, p3));
+    const double hi = std::fmax(std::fmax(p0, p1), std::fmax(p2, p3));
+    const double err = (a.err_ + a.magnitude() * b.err_ / b_min) / (b_min - b.err_);
+    return make(lo, hi, err + 0.5 * detail::g_q_error_bound_context.lsb);
+  }
+  friend bool operator>(const QErrorBound& a, const QErrorBound& b) { return a.lo_ - a.err_ > b.hi_ + b.err_; }
+  QErrorBound& operator/=(const QErrorBound& b) { return *this = *this / b; }
   QErrorBound& operator+=(const QErrorBound& b) { return *this = *this + b; }
   QErrorBound& operator-=(const QErrorBound& b) { return *this = *this - b; }
   QErrorBound& operator*=(const QErrorBound& b) { return *this = *this * b; }
