@@ -32,8 +32,10 @@ void ctc_within_bound(const char* name, const model::ChainDescription<N>& desc, 
   const double lsb = std::ldexp(1.0, -F);
   const model::SerialChain<N, Q> chain_q(desc);
   const model::SerialChain<N, double> chain_d(desc);
+  const model::SerialChain<N, float> chain_f(desc);  // for comparison (no bound derived here)
   typename model::SerialChain<N, Q>::Data dq;
   typename model::SerialChain<N, double>::Data dd;
+  typename model::SerialChain<N, float>::Data dfl;
   nldo::test::Sampler<N> sampler(desc, seed);
   std::mt19937 rng(seed + 1000);
   std::uniform_real_distribution<double> unit(-1.0, 1.0);
@@ -44,7 +46,10 @@ void ctc_within_bound(const char* name, const model::ChainDescription<N>& desc, 
   control::ComputedTorqueGains<double, N> gd;
   gd.kp = kp;
   gd.kv = kv;
-  double worst = 0, worst_bound = 0, worst_ratio = 0, torque_max = 0, magnitude = 0;
+  control::ComputedTorqueGains<float, N> gf;
+  gf.kp = kp.template cast<float>();
+  gf.kv = kv.template cast<float>();
+  double float_worst = 0, worst = 0, worst_bound = 0, worst_ratio = 0, torque_max = 0, magnitude = 0;
   int violations = 0, uncertified = 0;
   nldo::fixed::reset_counters();
   for (int k = 0; k < 1000; ++k) {
@@ -72,6 +77,15 @@ void ctc_within_bound(const char* name, const model::ChainDescription<N>& desc, 
     model::compute_terms(chain_d, dd, qe, qde, td);
     const Vec<double, N> uq = control::computed_torque(tq, gq, rq, q, qd).template cast<double>();
     const Vec<double, N> ud = control::computed_torque(td, gd, rd, qe, qde);
+    model::DynamicsTerms<float, N> tf;
+    const Vec<float, N> qf = qe.template cast<float>(), qdf = qde.template cast<float>();
+    model::compute_terms(chain_f, dfl, qf, qdf, tf);
+    control::Reference<float, N> rf;
+    rf.q = rd.q.template cast<float>();
+    rf.qd = rd.qd.template cast<float>();
+    rf.qdd = rd.qdd.template cast<float>();
+    const Vec<double, N> uf = control::computed_torque(tf, gf, rf, qf, qdf).template cast<double>();
+    float_worst = std::fmax(float_worst, (uf - ud).cwiseAbs().maxCoeff());
     const analysis::CtcErrorBound<N> b = analysis::computed_torque_bound(desc, F, kp, kv, rd, qe, qde);
     if (!b.fits) ++uncertified;
     magnitude = std::fmax(magnitude, b.max_magnitude);
@@ -89,6 +103,8 @@ void ctc_within_bound(const char* name, const model::ChainDescription<N>& desc, 
   std::printf("%-12s Q<%d> CTC: err max %6.2f LSB (bound %8.2f, measured/bound <= %.3f); |tau| <= %.1f, "
               "any value <= %.1f of range %.0f\n",
               name, F, worst, worst_bound, worst_ratio, torque_max, magnitude, std::ldexp(1.0, 31 - F));
+  std::printf("%-12s Q<%d> CTC: max |tau - double| %.3e N.m; float %.3e N.m (Q / float = %.0f)\n", name, F, worst * lsb,
+              float_worst, worst * lsb / float_worst);
   EXPECT_EQ(violations, 0) << name << " Q<" << F << ">";
   EXPECT_EQ(uncertified, 0) << name << " Q<" << F << ">: a state whose ranges do not fit the format";
   EXPECT_EQ(nldo::fixed::counters().saturations, 0u) << name << " Q<" << F << ">";

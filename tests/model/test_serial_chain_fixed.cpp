@@ -62,6 +62,13 @@ void check_operations(unsigned seed) {
     const QErrorBound p2 = ab * two;
     // No rounding term (1/2 LSB): only the analysis' own widening of 2^-50 per operation.
     EXPECT_LE(p2.err(), 2.0 * ab.err() * (1.0 + 1e-14));
+    // Quotients (the LDL^T's 1 / pivot): where the exact quotient stays well inside the range.
+    if (std::fabs(b) > 1e-3 && std::fabs(a / b) < 0.25 * std::ldexp(1.0, 31 - F)) expect_within(ab / bb, aq / bq, a / b);
+    // A comparison the analysis calls certain holds for the Q values.
+    if (ab > bb) {
+      ++checked;
+      if (!(aq > bq)) ++outside;
+    }
     const auto s = nldo::sin_cos(ab);
     const auto sq = nldo::sin_cos(aq);
     expect_within(s.sin, sq.sin, std::sin(a));
@@ -103,6 +110,17 @@ TEST(QErrorBound, ScopeRecordsTheLargestMagnitudeAndTheRange) {
     }
     EXPECT_FALSE(scope.fits()) << "an inner scope restores the outer record";
   }
+}
+
+TEST(QErrorBound, ADivisorIntervalThatCanReachZeroCertifiesNothing) {
+  QErrorBoundScope scope(16);
+  const QErrorBound one(1);
+  const QErrorBound q = one / QErrorBound::interval(-0.5, 2.0);
+  EXPECT_FALSE(scope.fits());
+  EXPECT_FALSE(q.err() < 1e300);
+  // A pivot that is positive but within its error of zero is not certainly positive.
+  EXPECT_FALSE(QErrorBound::interval(1e-6, 1e-6, 2e-6) > QErrorBound(0));
+  EXPECT_TRUE(QErrorBound::interval(1e-3, 2e-3, 1e-4) > QErrorBound(0));
 }
 
 TEST(QErrorBound, SineIntervalHoldsCrestsAndTroughs) {
@@ -218,6 +236,8 @@ void expect_within_bounds(const char* name, const model::ChainDescription<N>& de
 TEST(SerialChainFixed, PumaWithDrivesWithinTheDerivedBound) {
   expect_within_bounds<16>("PUMA+drives", model::puma560_with_drives_description(), 11);
   expect_within_bounds<20>("PUMA+drives", model::puma560_with_drives_description(), 12);
+  // The design tool's format for the whole step (its observer / CTC ranges allow Q<18>).
+  expect_within_bounds<18>("PUMA+drives", model::puma560_with_drives_description(), 17);
 }
 TEST(SerialChainFixed, RprArmWithinTheDerivedBound) {
   expect_within_bounds<16>("R-P-R", rpr_description(), 13);
@@ -226,6 +246,8 @@ TEST(SerialChainFixed, RprArmWithinTheDerivedBound) {
 TEST(SerialChainFixed, ScaraChainWithinTheDerivedBound) {
   expect_within_bounds<16>("SCARA chain", model::scara_chain_description(model::ScaraPhysical{}), 15);
   expect_within_bounds<20>("SCARA chain", model::scara_chain_description(model::ScaraPhysical{}), 16);
+  // The design tool's SCARA format (examples/design_header_step: its observer / CTC ranges).
+  expect_within_bounds<17>("SCARA chain", model::scara_chain_description(model::ScaraPhysical{}), 18);
 }
 
 // The certificate's format for each arm is the one the tests above instantiate, it fits, and

@@ -195,6 +195,7 @@ struct ReplayStats {
   double solve_lsb = 0;                          // ||d||, the solve's own rounding, max
   double triangle_lsb = 0;                       // the same terms accumulated by the triangle inequality
   double prior_lsb = 0;                          // the a-priori bound (from the double run alone)
+  double err_abs = 0, float_err_abs = 0;         // N.m: Q and float against double
   int violations = 0, mismatches = 0, uncertified = 0;
   std::uint32_t saturations = 0;
 };
@@ -220,6 +221,11 @@ ReplayStats replay(const model::ChainDescription<N>& desc, double y, const Recor
   nldo::observer::DisturbanceObserver<double, N> obs_d;
   EXPECT_EQ(obs_q.configure(cfg), nldo::observer::ConfigError::kNone);
   EXPECT_EQ(obs_d.configure(cfg), nldo::observer::ConfigError::kNone);
+  // For comparison: the same replay in float (no bound derived here).
+  const model::SerialChain<N, float> chain_f(desc);
+  typename model::SerialChain<N, float>::Data df;
+  nldo::observer::DisturbanceObserver<float, N> obs_f;
+  EXPECT_EQ(obs_f.configure(cfg), nldo::observer::ConfigError::kNone);
   const Vec<Q, N> y_q = obs_q.y().diagonal(), g_q = obs_q.dt_y().diagonal();
   Vec<Q, N> z_mirror = Vec<Q, N>::Zero();
   ReplayStats st;
@@ -241,6 +247,10 @@ ReplayStats replay(const model::ChainDescription<N>& desc, double y, const Recor
     if (!b.fits || !bp.fits) ++st.uncertified;
     // tau_d^ at sample k (zero at k = 0 in both).
     const Vec<double, N> est_q = obs_q.estimate(qd).template cast<double>(), est_d = obs_d.estimate(qde);
+    const Vec<float, N> qdf = qde.template cast<float>();
+    const Vec<double, N> est_f = obs_f.estimate(qdf).template cast<double>();
+    st.err_abs = std::fmax(st.err_abs, (est_q - est_d).cwiseAbs().maxCoeff());
+    st.float_err_abs = std::fmax(st.float_err_abs, (est_f - est_d).cwiseAbs().maxCoeff());
     for (int i = 0; i < N && k > 0; ++i) {
       const double e = std::fabs(est_q(i) - est_d(i)), bound = r + b.y_qd_err(i);
       if (e > bound + kDoubleRounding || e > r_prior + bp.y_qd_err(i) + kDoubleRounding) ++st.violations;
@@ -261,6 +271,9 @@ ReplayStats replay(const model::ChainDescription<N>& desc, double y, const Recor
     model::compute_terms(chain_d, dd, qe, qde, td);
     EXPECT_EQ(obs_q.update(tq, qd, u), nldo::StepError::kNone);
     EXPECT_EQ(obs_d.update(td, qde, ue), nldo::StepError::kNone);
+    model::DynamicsTerms<float, N> tf;
+    model::compute_terms(chain_f, df, Vec<float, N>(qe.template cast<float>()), qdf, tf);
+    EXPECT_EQ(obs_f.update(tf, qdf, Vec<float, N>(ue.template cast<float>())), nldo::StepError::kNone);
     Vec<Q, N> x, z_next;
     EXPECT_TRUE(analysis::observer_update(tq, y_q, g_q, z_mirror, qd, u, x, z_next));
     z_mirror = z_next;
@@ -284,6 +297,8 @@ void expect_replay_within_bound(const char* name, const model::ChainDescription<
               "a priori %.4g LSB\n",
               name, F, rec.q.size(), s.err_lsb, s.bound_lsb, s.ratio, s.local_lsb, s.eps_lsb, s.eta_lsb, s.solve_lsb, s.triangle_lsb,
               s.prior_lsb);
+  std::printf("%-12s Q<%d> replay: max |tau_d^ - double| %.3e N.m; float %.3e N.m (Q / float = %.0f)\n", name, F,
+              s.err_abs, s.float_err_abs, s.err_abs / s.float_err_abs);
   EXPECT_EQ(s.violations, 0) << name << " Q<" << F << ">: samples outside the accumulated bound";
   EXPECT_EQ(s.mismatches, 0) << name << " Q<" << F << ">: analysis::observer_update is not the observer's update";
   EXPECT_EQ(s.uncertified, 0) << name << " Q<" << F << ">";
