@@ -8,6 +8,30 @@
 #   cross        the Cortex-M cross builds, their images under QEMU, the host twins' digests
 include(GoogleTest)
 
+# Precompiled header: every test translation unit parses GoogleTest and Eigen, 1-2 s of CPU
+# each under the host-debug flags. nldo_test_pch compiles them once (about 7 s), with the flags
+# of nldo_build_flags, and every nldo_add_gtest executable with those flags reuses it. GCC
+# takes a precompiled header only when the flags and the macros it reads match, so the
+# NO_MALLOC_CHECK executables (no EIGEN_NO_MALLOC) parse the headers themselves; CMake adds
+# -Winvalid-pch, so under -Werror a mismatch fails the build instead of silently parsing.
+# Off by default under ccache, which caches such a file only with
+# CCACHE_SLOPPINESS=pch_defines,time_macros (and a cache hit is cheaper than the header).
+# Third-party headers only: each test file still includes what it uses, so it builds the same
+# without the precompiled header.
+set(nldo_test_pch_default ON)
+if(CMAKE_CXX_COMPILER_LAUNCHER MATCHES "ccache")
+  set(nldo_test_pch_default OFF)
+endif()
+option(NLDO_TEST_PCH "Precompile GoogleTest and Eigen once for the test executables" ${nldo_test_pch_default})
+if(NLDO_TEST_PCH)
+  add_library(nldo_test_pch OBJECT support/test_pch.cpp)
+  target_link_libraries(nldo_test_pch PRIVATE nldo::nldo nldo_build_flags GTest::gtest)
+  target_precompile_headers(nldo_test_pch PRIVATE
+    <gtest/gtest.h> <Eigen/Core> <Eigen/Cholesky> <Eigen/LU> <Eigen/Eigenvalues>
+    <algorithm> <array> <cmath> <cstdint> <cstdio> <cstring> <limits> <memory> <random>
+    <string> <type_traits> <vector>)
+endif()
+
 # nldo_add_gtest(<name> SOURCES <files...> [LIBS <targets...>] [LABEL <label>] [NO_MALLOC_CHECK])
 # One GoogleTest executable, its tests discovered into ctest with LABEL (default unit).
 # NO_MALLOC_CHECK: for code that allocates through Eigen (the design tool, KDL): the project's
@@ -25,6 +49,9 @@ function(nldo_add_gtest name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE nldo::nldo ${flags} GTest::gtest GTest::gtest_main ${ARG_LIBS})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests)
+  if(NLDO_TEST_PCH AND NOT ARG_NO_MALLOC_CHECK)
+    target_precompile_headers(${name} REUSE_FROM nldo_test_pch)
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS ${ARG_LABEL})
 endfunction()
 
