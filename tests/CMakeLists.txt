@@ -32,12 +32,17 @@ if(NLDO_TEST_PCH)
     <string> <type_traits> <vector>)
 endif()
 
-# nldo_add_gtest(<name> SOURCES <files...> [LIBS <targets...>] [LABEL <label>] [NO_MALLOC_CHECK])
+# nldo_add_gtest(<name> SOURCES <files...> [LIBS <targets...>] [LABEL <label>] [NO_MALLOC_CHECK]
+#                [ONE_TU])
 # One GoogleTest executable, its tests discovered into ctest with LABEL (default unit).
 # NO_MALLOC_CHECK: for code that allocates through Eigen (the design tool, KDL): the project's
 # warnings and sanitizers without nldo_build_flags' EIGEN_NO_MALLOC.
+# ONE_TU: the sources are compiled as one translation unit (CMake's unity build), for files
+# that instantiate the same heavy templates (one controller, observer and plant per scalar):
+# each instantiation is then compiled once, not once per file. The files share one namespace,
+# so their file-local names must differ.
 function(nldo_add_gtest name)
-  cmake_parse_arguments(ARG "NO_MALLOC_CHECK" "LABEL" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "NO_MALLOC_CHECK;ONE_TU" "LABEL" "SOURCES;LIBS" ${ARGN})
   if(NOT ARG_LABEL)
     set(ARG_LABEL unit)
   endif()
@@ -51,6 +56,9 @@ function(nldo_add_gtest name)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests)
   if(NLDO_TEST_PCH AND NOT ARG_NO_MALLOC_CHECK)
     target_precompile_headers(${name} REUSE_FROM nldo_test_pch)
+  endif()
+  if(ARG_ONE_TU)
+    set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
   endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS ${ARG_LABEL})
 endfunction()

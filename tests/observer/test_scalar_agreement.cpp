@@ -16,7 +16,7 @@ namespace {
 
 using Q16 = fixed::Q<16>;
 constexpr double kLsb = 1.0 / 65536.0;  // Q16.16 step
-constexpr double kDt = 1e-3;
+constexpr double kTs = 1e-3;  // sample period (1 kHz)
 
 struct Sample {
   Vec4 q, qd, u;          // plant state and applied torque at sample k (from the double run)
@@ -36,17 +36,17 @@ std::vector<Sample> record_double_run(double duration_s) {
   sim::RigidPlant<model::Scara<double>> plant(scara);
   const Vec4 dist(3.0, -2.0, 4.0, 0.5);
   std::vector<Sample> log;
-  for (int k = 0; k * kDt <= duration_s; ++k) {
+  for (int k = 0; k * kTs <= duration_s; ++k) {
     const auto s = plant.state();
     Sample smp;
-    smp.ref = sim::pick_and_place<4>(kScaraFinal, kScaraDuration, k * kDt);
+    smp.ref = sim::pick_and_place<4>(kScaraFinal, kScaraDuration, k * kTs);
     const auto out = ctl.step(s.q, s.qd, smp.ref);
     smp.q = s.q;
     smp.qd = s.qd;
     smp.u = out.torque_command;
     smp.tau_hat = out.tau_hat;
     log.push_back(smp);
-    plant.advance(out.torque_command, kDt, 10, [&](double, const Vec4&, const Vec4&) { return dist; });
+    plant.advance(out.torque_command, kTs, 10, [&](double, const Vec4&, const Vec4&) { return dist; });
   }
   return log;
 }
@@ -88,9 +88,9 @@ double replay_observer_max_error(const std::vector<Sample>& log) {
 //      accumulation this is below 1 % of (b)+(c) for |r| <= 60 N.m and is folded into a 2x margin.
 double q_observer_bound(double lsb, double y, double sigma1, double sigma2) {
   const double a = y * lsb / 2.0;
-  const double b = 2.5 * lsb * sigma2 / (kDt * y);
+  const double b = 2.5 * lsb * sigma2 / (kTs * y);
   const double dr = y * lsb / 2.0 + 8.0 * lsb;
-  const double mu = kDt * y / sigma1;
+  const double mu = kTs * y / sigma1;
   const double c = dr * (mu > 1.0 ? mu / (2.0 - mu) : 1.0);
   return 2.0 * (a + b + c);
 }
@@ -189,9 +189,9 @@ std::uint64_t closed_loop_digest(double duration_s, double* rms_q2_error) {
   std::uint64_t h = 1469598103934665603ULL;
   double sum_sq = 0.0;
   int n = 0;
-  for (int k = 0; k * kDt <= duration_s; ++k) {
+  for (int k = 0; k * kTs <= duration_s; ++k) {
     const auto s = plant.state();
-    const auto ref = sim::pick_and_place<4>(kScaraFinal, kScaraDuration, k * kDt);
+    const auto ref = sim::pick_and_place<4>(kScaraFinal, kScaraDuration, k * kTs);
     control::Reference<Scalar, 4> rq;
     rq.q = ref.q.cast<Scalar>();
     rq.qd = ref.qd.cast<Scalar>();
@@ -203,7 +203,7 @@ std::uint64_t closed_loop_digest(double duration_s, double* rms_q2_error) {
     }
     sum_sq += (ref.q(1) - s.q(1)) * (ref.q(1) - s.q(1));
     ++n;
-    plant.advance(out.torque_command.template cast<double>(), kDt, 10,
+    plant.advance(out.torque_command.template cast<double>(), kTs, 10,
                   [&](double, const Vec4&, const Vec4&) { return dist; });
   }
   *rms_q2_error = std::sqrt(sum_sq / n);
