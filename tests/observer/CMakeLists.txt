@@ -1,6 +1,7 @@
+# One translation unit: the three files instantiate the same SCARA controller and observers.
 nldo_add_gtest(nldo_observer_tests
   SOURCES test_observer.cpp test_special_cases.cpp test_scalar_agreement.cpp
-  LIBS nldo::sim)
+  LIBS nldo::sim ONE_TU)
 nldo_add_gtest(nldo_allocation_tests SOURCES test_allocation.cpp LIBS nldo::sim)
 
 # The chain observer's tau_d^ in Q<F> within the bound of nldo/analysis/step_error_bound.hpp:
