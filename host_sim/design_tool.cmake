@@ -5,6 +5,7 @@ add_library(nldo_design_lib STATIC
   ${CMAKE_CURRENT_SOURCE_DIR}/design/robot.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/design/bounds.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/design/chain_fixed_point.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/design/contact_thresholds.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/design/design.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/design/linalg.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/design/lmi_csdp.cpp

@@ -9,6 +9,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "contact_thresholds.hpp"
 #include "design.hpp"
 #include "failure.hpp"
 
@@ -285,6 +286,7 @@ namespace {
 
 struct CommandLine {
   std::string robot_path, spec_path, json_path, header_path, ns, method, urdf_path, base_link, tip_link;
+  std::string contact_path;  // --contact FILE: derive the collision thresholds (contact_thresholds.hpp)
   double beta = -1, nu = -1, y = -1, period = -1, delay = -1, substeps = 0;
   bool quiet = false, verify = false, help = false;
   VerifyOptions vopt;
@@ -305,7 +307,8 @@ Result<CommandLine> parse_command_line(int argc, const char* const* argv, const 
   const std::map<std::string, std::string*> text = {
       {"--robot", &c.robot_path},   {"--urdf", &c.urdf_path},     {"--base", &c.base_link},
       {"--tip", &c.tip_link},       {"--spec", &c.spec_path},     {"--json", &c.json_path},
-      {"--header", &c.header_path}, {"--namespace", &c.ns},       {"--method", &c.method}};
+      {"--header", &c.header_path}, {"--namespace", &c.ns},       {"--method", &c.method},
+      {"--contact", &c.contact_path}};
   const std::map<std::string, double*> number = {
       {"--beta", &c.beta},     {"--nu", &c.nu},
       {"--y", &c.y},           {"--period", &c.period},
@@ -409,11 +412,50 @@ int design_and_report(const CommandLine& c, std::string& out, std::string& err, 
   }
   const FixedPoint& f = ranged.value();
   if (!c.quiet) out = report_text(robot, spec, b, d, f);
+  // --contact: the detection gain (designed apart from the compensation gain above) and the
+  // thresholds of both estimators on it; a text section and the JSON's "contact" object.
+  json contact_section;
+  if (!c.contact_path.empty()) {
+    std::ifstream cf(c.contact_path);
+    if (!cf) return fail(ToolError{c.contact_path + ": cannot open"});
+    std::stringstream cs;
+    cs << cf.rdbuf();
+    const Result<ContactSpec> cspec = parse_contact_spec(cs.str(), c.contact_path, robot);
+    if (!cspec) return fail(cspec.error());
+    const Result<Design> fastest = design_detection_observer(models, robot, spec, b, false);
+    const Result<Design> det = design_detection_observer(models, robot, spec, b, true);
+    if (!det) return fail(det.error());
+    ContactSpec cn = cspec.value(), cm = cspec.value();
+    cn.estimator = ContactEstimator::kNldo;
+    cm.estimator = ContactEstimator::kMomentum;
+    const Result<ContactThresholds> tn = derive_contact_thresholds(models, spec, b, det.value(), cn);
+    if (!tn) return fail(tn.error());
+    const Result<ContactThresholds> tm = derive_contact_thresholds(models, spec, b, det.value(), cm);
+    if (!tm) return fail(tm.error());
+    std::ostringstream o;
+    o << std::setprecision(6) << "\nDetection gain (monotone modes, y <= sigma1 / dt): y = " << det.value().y(0, 0)
+      << ", sampled rate " << det.value().rate_sampled_lmi << " /s";
+    if (fastest) o << "; unrestricted sampled_max_rate: y = " << fastest.value().y(0, 0) << ", rate "
+                   << fastest.value().rate_sampled_lmi << " /s (fast mode rings)";
+    o << "\n" << contact_text(tn.value()) << contact_text(tm.value());
+    if (!c.quiet) out += o.str();
+    contact_section = {{"detection_y", det.value().y(0, 0)}, {"detection_rate", det.value().rate_sampled_lmi},
+                       {"fastest_y", fastest ? fastest.value().y(0, 0) : 0.0},
+                       {"fastest_rate", fastest ? fastest.value().rate_sampled_lmi : 0.0},
+                       {"nldo", json::parse(contact_json(tn.value()))},
+                       {"momentum", json::parse(contact_json(tm.value()))}};
+  }
   auto write_json = [&](const VerifyResult* v) {
     if (c.json_path.empty()) return true;
     std::ofstream jf(c.json_path);
     if (!jf) return false;
-    jf << report_json(robot, spec, b, d, f, v);
+    if (contact_section.is_null()) {
+      jf << report_json(robot, spec, b, d, f, v);
+    } else {
+      json j = json::parse(report_json(robot, spec, b, d, f, v));
+      j["contact"] = contact_section;
+      jf << j.dump(2) << "\n";
+    }
     return static_cast<bool>(jf);
   };
   // Without --verify the JSON is written before the sampled-data verdict (a refused design's
@@ -459,7 +501,9 @@ int run(int argc, const char* const* argv, std::string& out, std::string& err) {
       "usage: nldo_design (--robot ROBOT.json | --urdf ARM.urdf --base LINK --tip LINK) --spec SPEC.json\n"
       "                   [--method M] [--beta B] [--nu V] [--y Y]\n"
       "                   [--period S] [--actuation-delay 0|1] [--json FILE] [--header FILE] [--namespace NS] [--quiet]\n"
-      "                   [--verify [--verify-duration S] [--verify-substeps K]]\n"
+      "                   [--verify [--verify-duration S] [--verify-substeps K]] [--contact CONTACT.json]\n"
+      "  --contact: derive the collision-detection thresholds of the NLDO and the momentum observer\n"
+      "            on a detection gain designed apart from Y (docs/design-tool.md, contact thresholds).\n"
       "  --verify: closed-loop simulation of the design (plant RK4 at K substeps per sample, default 10)\n"
       "            printing the measured convergence rate next to the designed one; exit 4 if the\n"
       "            Lyapunov envelope is violated or the run leaves the design's boxes.\n"

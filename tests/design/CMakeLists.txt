@@ -9,6 +9,12 @@ target_compile_definitions(test_design PRIVATE
   NLDO_DESIGN_EXE="$<TARGET_FILE:nldo_design>" NLDO_DESIGN_TEST_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 add_dependencies(test_design nldo_design)
 gtest_discover_tests(test_design DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS unit)
+# The contact thresholds derived from the design (contact_thresholds.hpp) and the --contact report.
+add_executable(test_contact_thresholds test_contact_thresholds.cpp)
+target_link_libraries(test_contact_thresholds PRIVATE nldo_design_lib GTest::gtest GTest::gtest_main)
+target_compile_definitions(test_contact_thresholds PRIVATE
+  NLDO_DESIGN_ROBOTS="${NLDO_DESIGN_ROBOTS}" NLDO_DESIGN_SPECS="${NLDO_DESIGN_SPECS}")
+gtest_discover_tests(test_contact_thresholds DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120 LABELS unit)
 
 # Generated-header test: run the tool at build time, compile a firmware-style consumer.
 set(gen ${CMAKE_CURRENT_BINARY_DIR}/generated/scara_observer_design.hpp)
