@@ -30,8 +30,8 @@ target_link_libraries(nldo_scara_study PRIVATE nldo_sim_scara nldo::nldo nldo_bu
 # Each further study or tool owns a small CMake fragment beside this file.
 # The design tool and the identification need host libraries (CSDP, LAPACK) that a cross
 # sysroot lacks: a cross build (e.g. the aarch64 board) skips them.
-set(nldo_host_only_fragments design_tool identification)
-foreach(fragment phantom_study puma_study design_tool can_emulator omni_device identification)
+set(nldo_host_only_fragments design_tool identification contact_study)
+foreach(fragment phantom_study puma_study design_tool contact_study can_emulator omni_device identification)
   if(fragment STREQUAL "can_emulator" AND NOT NLDO_BUILD_CAN)
     continue()
   elseif(CMAKE_CROSSCOMPILING AND fragment IN_LIST nldo_host_only_fragments)
