@@ -1,6 +1,10 @@
 # The contact study (nldo_sim/contact_study.hpp) as a CLI. It derives its thresholds with the
 # design tool (nldo_design_lib, dynamic Eigen), so like the tool it is host-only and compiled
 # without nldo_build_flags' EIGEN_NO_MALLOC; the core headers it runs are the same.
+if(NOT TARGET nldo_design_lib)
+  message(STATUS "nldo: no design tool, nldo_contact_study not built")
+  return()
+endif()
 add_library(nldo_sim_contact STATIC ${CMAKE_CURRENT_SOURCE_DIR}/src/contact_study.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/src/contact_study_cli.cpp)
 target_include_directories(nldo_sim_contact PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
