@@ -9,9 +9,24 @@
 //    (x86-64: 64-bit mantissa; its own error is < 2^-63 relative, i.e. < 1.2e-10 LSB at F = 30,
 //    covered by kRefSlackLsb);
 //  - the three counters (saturations, divisions by zero, domain errors) exactly, also starting
-//    just below and at UINT32_MAX, where they must stop instead of wrapping.
+//    just below and at UINT32_MAX, where they must stop instead of wrapping;
+//  - Q inside Eigen's reductions: sum, dot, squaredNorm, norm, mean, prod, minCoeff/maxCoeff
+//    and the small matrix-vector products of the control step (coefficient-based: each entry
+//    is a dot product), fixed sizes 1-7 and 16 and dynamic sizes 1-16. Each element operation
+//    is Q's own (a product rounded to nearest, ties away from zero; a sum exact), and each
+//    partial result is a Q, saturated and counted. The reference forms the same partial
+//    results in __int128 in the order Eigen combines them: halves of halves when Eigen unrolls
+//    the reduction (a fixed size below its unrolling cost limit), left to right otherwise; the
+//    target reads that choice from Eigen's redux_traits, so the reference never guesses it.
+//    Without any saturation the result is the exact sum of the rounded products, whatever the
+//    order; with one, order matters and the reference follows Eigen's. Equal bit for bit,
+//    counters included.
 // Input: 10-byte records [op][format | counter preset][a: 4 bytes][b: 4 bytes], as many as
-// the input holds. A mismatch prints the operation and operands and traps.
+// the input holds; a reduction record (op >= 240) is followed by the raws of its operands
+// (4 bytes each, as many as a, b select; missing bytes read as 0), each shifted right by
+// b & 31 so that small, non-saturating operands are as easy to reach as large ones. A
+// mismatch prints the operation and operands and traps.
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -27,7 +42,8 @@ using i128 = __int128;
 
 constexpr int kFormats[] = {1, 8, 12, 16, 20, 24, 29, 30};
 constexpr int kFormatCount = sizeof kFormats / sizeof kFormats[0];
-std::uint64_t g_ops[kFormatCount] = {};
+std::uint64_t g_ops[kFormatCount] = {};         // operations (reductions included)
+std::uint64_t g_reductions[kFormatCount] = {};  // of which Eigen reductions
 
 // long double's own error in the transcendental references, in LSB (see the file comment).
 constexpr long double kRefSlackLsb = 1e-8L;
@@ -450,10 +466,262 @@ void run(std::uint8_t op, std::int32_t a, std::int32_t b, const std::uint8_t* by
   }
 }
 
+// ---- Q inside Eigen's reductions ----
+
+// The reference's element operations: Q's documented rules on raws, in __int128.
+template <int F>
+std::int32_t ref_add(std::int32_t x, std::int32_t y, Events& e) {
+  return saturate(i128{x} + y, e);
+}
+template <int F>
+std::int32_t ref_mul(std::int32_t x, std::int32_t y, Events& e) {
+  return saturate(div_nearest_away(i128{x} * y, i128{1} << F), e);
+}
+template <int F>
+std::int32_t ref_min(std::int32_t x, std::int32_t y, Events&) {
+  return x < y ? x : y;
+}
+template <int F>
+std::int32_t ref_max(std::int32_t x, std::int32_t y, Events&) {
+  return x < y ? y : x;
+}
+using RefOp = std::int32_t (*)(std::int32_t, std::int32_t, Events&);
+
+// Eigen's two orders for a reduction without packets: an unrolled one combines the reduction
+// of the first floor(n/2) coefficients with that of the rest, recursively; a loop runs left
+// to right.
+std::int32_t ref_reduce(const std::int32_t* v, int n, bool tree, RefOp op, Events& e) {
+  if (!tree) {
+    std::int32_t r = v[0];
+    for (int i = 1; i < n; ++i) r = op(r, v[i], e);
+    return r;
+  }
+  if (n == 1) return v[0];
+  const int half = n / 2;
+  const std::int32_t lhs = ref_reduce(v, half, true, op, e);
+  const std::int32_t rhs = ref_reduce(v + half, n - half, true, op, e);
+  return op(lhs, rhs, e);
+}
+
+// Exact floor(sqrt(v)) for 0 <= v < 2^126.
+i128 isqrt128(i128 v) {
+  i128 r = static_cast<i128>(std::sqrt(static_cast<long double>(v)));
+  while (r > 0 && r * r > v) --r;
+  while ((r + 1) * (r + 1) <= v) ++r;
+  return r;
+}
+// sqrt of a non-negative raw, correctly rounded: round(sqrt(x 2^F)) = floor((isqrt(4 x 2^F) + 1) / 2)
+// (sqrt(4 x 2^F) is never an odd integer plus a half, so there is no tie).
+template <int F>
+std::int32_t ref_sqrt(std::int32_t x) {
+  return static_cast<std::int32_t>((isqrt128(4 * (i128{x} << F)) + 1) / 2);
+}
+
+// Does Eigen unroll (CompleteUnrolling) the reduction `Func` of the expression `Xpr`?
+template <typename Func, typename Xpr>
+constexpr bool eigen_unrolls() {
+  return Eigen::internal::redux_traits<Func, Eigen::internal::redux_evaluator<Xpr>>::Unrolling ==
+         Eigen::CompleteUnrolling;
+}
+
+template <int F, typename Vec>
+void expect_vector(const Case& c, const Vec& got, const std::int32_t* want, int n) {
+  for (int i = 0; i < n; ++i) expect_raw(c, got(i).raw(), want[i]);
+}
+
+// The vector reductions on x (and y) of n coefficients (Vec: fixed or dynamic size).
+template <int F, typename Vec>
+void check_vector_reductions(unsigned kind, const Vec& x, const Vec& y, const std::int32_t* xs,
+                             const std::int32_t* ys, int n, std::int32_t a, std::int32_t b,
+                             std::uint32_t base) {
+  using QF = Q<F>;
+  using Sum = Eigen::internal::scalar_sum_op<QF, QF>;
+  using Prod = Eigen::internal::scalar_product_op<QF, QF>;
+  Events e{base};
+  std::int32_t t[16];
+  preset(base);
+  switch (kind % 7) {
+    case 0: {
+      const Case c{"Eigen sum", F, a, b};
+      const std::int32_t want = ref_reduce(xs, n, eigen_unrolls<Sum, Vec>(), ref_add<F>, e);
+      expect_raw(c, x.sum().raw(), want);
+      check_events(c, e);
+      break;
+    }
+    case 1: {  // dot: each product rounded, then summed (conj is the identity for a real type)
+      const Case c{"Eigen dot", F, a, b};
+      for (int i = 0; i < n; ++i) t[i] = ref_mul<F>(xs[i], ys[i], e);
+      const bool tree = eigen_unrolls<Sum, decltype(x.cwiseProduct(y))>();
+      const std::int32_t want = ref_reduce(t, n, tree, ref_add<F>, e);
+      expect_raw(c, x.dot(y).raw(), want);
+      check_events(c, e);
+      break;
+    }
+    case 2:
+    case 3: {  // squaredNorm: x_i * x_i rounded, summed; norm: its correctly rounded sqrt
+      const bool norm = kind % 7 == 3;
+      const Case c{norm ? "Eigen norm" : "Eigen squaredNorm", F, a, b};
+      for (int i = 0; i < n; ++i) t[i] = ref_mul<F>(xs[i], xs[i], e);
+      const bool tree = eigen_unrolls<Sum, decltype(x.cwiseAbs2())>();
+      const std::int32_t s = ref_reduce(t, n, tree, ref_add<F>, e);
+      if (s < 0) fail(c, "negative reference squared norm", s, 0);  // a sum of squares
+      expect_raw(c, norm ? x.norm().raw() : x.squaredNorm().raw(), norm ? ref_sqrt<F>(s) : s);
+      check_events(c, e);
+      break;
+    }
+    case 4: {  // mean: the sum divided by Q(n) (which itself saturates when n >= 2^(31-F))
+      const Case c{"Eigen mean", F, a, b};
+      const std::int32_t s = ref_reduce(xs, n, eigen_unrolls<Sum, Vec>(), ref_add<F>, e);
+      const std::int32_t d = saturate(i128{n} << F, e);
+      const std::int32_t want = saturate(div_nearest_away(i128{s} * (i128{1} << F), d), e);
+      expect_raw(c, x.mean().raw(), want);
+      check_events(c, e);
+      break;
+    }
+    case 5: {
+      const Case c{"Eigen prod", F, a, b};
+      const std::int32_t want = ref_reduce(xs, n, eigen_unrolls<Prod, Vec>(), ref_mul<F>, e);
+      expect_raw(c, x.prod().raw(), want);
+      check_events(c, e);
+      break;
+    }
+    default: {  // minCoeff / maxCoeff: the order of the raws, no event
+      const Case c{"Eigen minCoeff, maxCoeff", F, a, b};
+      expect_raw(c, x.minCoeff().raw(), ref_reduce(xs, n, false, ref_min<F>, e));
+      expect_raw(c, x.maxCoeff().raw(), ref_reduce(xs, n, false, ref_max<F>, e));
+      check_events(c, e);
+      break;
+    }
+  }
+}
+
+template <int F, int N>
+void run_fixed_reduction(unsigned kind, const std::int32_t* v, std::int32_t a, std::int32_t b,
+                         std::uint32_t base) {
+  using Vec = Eigen::Matrix<Q<F>, N, 1>;
+  Vec x, y;
+  for (int i = 0; i < N; ++i) {
+    x(i) = q<F>(v[i]);
+    y(i) = q<F>(v[N + i]);
+  }
+  check_vector_reductions<F>(kind, x, y, v, v + N, N, a, b, base);
+}
+
+template <int F>
+void run_dynamic_reduction(unsigned kind, int n, const std::int32_t* v, std::int32_t a,
+                           std::int32_t b, std::uint32_t base) {
+  // A dynamic size with a fixed capacity: no heap (EIGEN_NO_MALLOC), and Eigen's loop.
+  using Vec = Eigen::Matrix<Q<F>, Eigen::Dynamic, 1, Eigen::ColMajor, 16, 1>;
+  Vec x(n), y(n);
+  for (int i = 0; i < n; ++i) {
+    x(i) = q<F>(v[i]);
+    y(i) = q<F>(v[n + i]);
+  }
+  check_vector_reductions<F>(kind, x, y, v, v + n, n, a, b, base);
+}
+
+// M v and v^T M, N x N (the sizes of the control step: Eigen takes its coefficient-based
+// product below 8, each entry the sum of the row's (column's) rounded products).
+template <int F, int N>
+void run_matrix_product(bool transposed, const std::int32_t* m, const std::int32_t* v,
+                        std::int32_t a, std::int32_t b, std::uint32_t base) {
+  using QF = Q<F>;
+  using Mat = Eigen::Matrix<QF, N, N>;
+  using Vec = Eigen::Matrix<QF, N, 1>;
+  Mat mq;
+  Vec vq;
+  for (int i = 0; i < N; ++i) {
+    vq(i) = q<F>(v[i]);
+    for (int k = 0; k < N; ++k) mq(i, k) = q<F>(m[i * N + k]);
+  }
+  Events e{base};
+  std::int32_t want[N], t[N];
+  const bool tree =
+      eigen_unrolls<Eigen::internal::scalar_sum_op<QF, QF>,
+                    decltype(mq.row(0).transpose().cwiseProduct(vq.col(0)))>();
+  for (int i = 0; i < N; ++i) {
+    for (int k = 0; k < N; ++k)
+      t[k] = ref_mul<F>(transposed ? v[k] : m[i * N + k], transposed ? m[k * N + i] : v[k], e);
+    want[i] = ref_reduce(t, N, tree, ref_add<F>, e);
+  }
+  preset(base);
+  if (transposed) {
+    const Case c{"Eigen v^T M", F, a, b};
+    const Eigen::Matrix<QF, 1, N> r = vq.transpose() * mq;
+    for (int i = 0; i < N; ++i) expect_raw(c, r(i).raw(), want[i]);
+    check_events(c, e);
+  } else {
+    const Case c{"Eigen M v", F, a, b};
+    const Vec r = mq * vq;
+    expect_vector<F>(c, r, want, N);
+    check_events(c, e);
+  }
+}
+
+// A reduction record: kind = op - 240 (0-6 fixed size, 7 M v, 8 v^T M, 9-15 dynamic size of
+// kinds 0-6); the size from a; the operands from `payload`, shifted right by b & 31. Returns
+// the payload bytes used.
+template <int F>
+std::size_t run_reduction(unsigned kind, std::int32_t a, std::int32_t b,
+                          const std::uint8_t* payload, std::size_t available,
+                          std::uint32_t base) {
+  constexpr int kFixedSizes[] = {1, 2, 3, 4, 5, 6, 7, 16};
+  constexpr int kMatrixSizes[] = {2, 3, 4, 6};
+  const unsigned sel = static_cast<unsigned>(a);
+  int n;        // the vector size
+  int count;    // raws read
+  if (kind == 7 || kind == 8) {
+    n = kMatrixSizes[sel & 3];
+    count = n * n + n;
+  } else {
+    n = kind < 7 ? kFixedSizes[sel & 7] : static_cast<int>(sel & 15) + 1;
+    count = 2 * n;
+  }
+  std::int32_t v[6 * 6 + 6] = {};
+  static_assert(sizeof v / sizeof v[0] >= 2 * 16, "room for two vectors of 16");
+  const int shift = static_cast<int>(static_cast<unsigned>(b) & 31);
+  const std::size_t bytes = std::min<std::size_t>(available, 4 * static_cast<std::size_t>(count));
+  for (int i = 0; i < count; ++i) {
+    std::uint8_t raw[4] = {};
+    for (std::size_t k = 0; k < 4 && 4 * static_cast<std::size_t>(i) + k < bytes; ++k)
+      raw[k] = payload[4 * static_cast<std::size_t>(i) + k];
+    std::int32_t r;
+    std::memcpy(&r, raw, 4);
+    v[i] = r >> shift;  // arithmetic shift (C++20 semantics; GCC and clang define it)
+  }
+  if (kind == 7 || kind == 8) {
+    const bool transposed = kind == 8;
+    switch (n) {
+      case 2: run_matrix_product<F, 2>(transposed, v, v + 4, a, b, base); break;
+      case 3: run_matrix_product<F, 3>(transposed, v, v + 9, a, b, base); break;
+      case 4: run_matrix_product<F, 4>(transposed, v, v + 16, a, b, base); break;
+      default: run_matrix_product<F, 6>(transposed, v, v + 36, a, b, base); break;
+    }
+  } else if (kind < 7) {
+    switch (n) {
+      case 1: run_fixed_reduction<F, 1>(kind, v, a, b, base); break;
+      case 2: run_fixed_reduction<F, 2>(kind, v, a, b, base); break;
+      case 3: run_fixed_reduction<F, 3>(kind, v, a, b, base); break;
+      case 4: run_fixed_reduction<F, 4>(kind, v, a, b, base); break;
+      case 5: run_fixed_reduction<F, 5>(kind, v, a, b, base); break;
+      case 6: run_fixed_reduction<F, 6>(kind, v, a, b, base); break;
+      case 7: run_fixed_reduction<F, 7>(kind, v, a, b, base); break;
+      default: run_fixed_reduction<F, 16>(kind, v, a, b, base); break;
+    }
+  } else {
+    run_dynamic_reduction<F>(kind - 9, n, v, a, b, base);
+  }
+  return bytes;
+}
+
 void report() {
   std::fprintf(stderr, "fuzz_q_differential: operations per F:");
   for (int i = 0; i < kFormatCount; ++i)
     std::fprintf(stderr, " Q<%d> %llu", kFormats[i], static_cast<unsigned long long>(g_ops[i]));
+  std::fprintf(stderr, "\nfuzz_q_differential: Eigen reductions per F:");
+  for (int i = 0; i < kFormatCount; ++i)
+    std::fprintf(stderr, " Q<%d> %llu", kFormats[i],
+                 static_cast<unsigned long long>(g_reductions[i]));
   std::fprintf(stderr, "\n");
 }
 
@@ -476,6 +744,26 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     std::int32_t a, b;
     std::memcpy(&a, r + 2, 4);
     std::memcpy(&b, r + 6, 4);
+    if (op >= 240) {  // a reduction, its operands after the record
+      const unsigned kind = op - 240u;
+      const std::uint8_t* payload = r + kRecord;
+      const std::size_t available = size - off - kRecord;
+      std::size_t used;
+      switch (kFormats[fi]) {
+        case 1: used = run_reduction<1>(kind, a, b, payload, available, base); break;
+        case 8: used = run_reduction<8>(kind, a, b, payload, available, base); break;
+        case 12: used = run_reduction<12>(kind, a, b, payload, available, base); break;
+        case 16: used = run_reduction<16>(kind, a, b, payload, available, base); break;
+        case 20: used = run_reduction<20>(kind, a, b, payload, available, base); break;
+        case 24: used = run_reduction<24>(kind, a, b, payload, available, base); break;
+        case 29: used = run_reduction<29>(kind, a, b, payload, available, base); break;
+        default: used = run_reduction<30>(kind, a, b, payload, available, base); break;
+      }
+      off += used;
+      ++g_ops[fi];
+      ++g_reductions[fi];
+      continue;
+    }
     switch (kFormats[fi]) {
       case 1: run<1>(op, a, b, r + 2, base); break;
       case 8: run<8>(op, a, b, r + 2, base); break;
