@@ -17,7 +17,8 @@ cmake --build --preset fuzz -j "$(nproc)"
 
 # Third-party leaks (urdfdom's model graph) are suppressed; nldo's own are findings.
 export LSAN_OPTIONS="suppressions=$root/tests/fuzz/lsan.supp${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
-targets=(fuzz_q_differential fuzz_can_codec fuzz_can_backend_rx fuzz_omni_rx fuzz_parsers fuzz_control_step)
+targets=(fuzz_q_differential fuzz_can_codec fuzz_can_backend_rx fuzz_omni_rx fuzz_parsers fuzz_control_step
+         fuzz_control_loop)
 passed=0
 failed=0
 for t in "${targets[@]}"; do

@@ -51,3 +51,6 @@ nldo_add_fuzzer(fuzz_omni_rx SOURCES fuzz_omni_rx.cpp LIBS nldo::hal)
 
 # The control step: JointController on the SCARA in double, float and Q<16>.
 nldo_add_fuzzer(fuzz_control_step SOURCES fuzz_control_step.cpp)
+
+# The firmware ControlLoop around the same controller, over a backend scripted by the input.
+nldo_add_fuzzer(fuzz_control_loop SOURCES fuzz_control_loop.cpp LIBS nldo::firmware)
