@@ -722,16 +722,36 @@ TEST(OmniFaults, LockedJoint2MovingIsAFault) {
   expect_latched(r, HalStatus::kDeviceFault, OmniFault::kLockedJointMoved, before);
 }
 
-TEST(OmniFaults, TransmitFailureIsReported) {
+TEST(OmniFaults, TransmitFailureLatchesTransportError) {
   Rig<3> r;
   r.transport.inject({SimOmniFault::kTransmitFail, 2, 1});
   enable_and_drive(r);
   ASSERT_EQ(r.read(), HalStatus::kOk);  // period 1
-  ASSERT_EQ(r.write(Vec<double, 3>::Zero()), HalStatus::kOk);
-  ASSERT_EQ(r.read(), HalStatus::kOk);  // period 2
-  EXPECT_EQ(r.write(Vec<double, 3>::Zero()), HalStatus::kBusError);
+  ASSERT_EQ(r.write(Vec<double, 3>::Constant(0.01)), HalStatus::kOk);
+  EXPECT_TRUE(r.transport.last_tx().motors_on());
+  ASSERT_EQ(r.read(), HalStatus::kOk);  // period 2: nothing can be sent
+  EXPECT_EQ(r.write(Vec<double, 3>::Constant(0.01)), HalStatus::kBusError);
   EXPECT_EQ(r.backend.counters().write_errors, 1u);
-  EXPECT_EQ(r.backend.omni_counters().transmit_errors, 1u);
+  // The torque packet, then the safe packet tried at once: both fail in this period.
+  EXPECT_EQ(r.backend.omni_counters().transmit_errors, 2u);
+  EXPECT_EQ(r.backend.fault(), OmniFault::kTransportError);
+  EXPECT_EQ(r.backend.omni_counters().faults_by_kind[static_cast<int>(OmniFault::kTransportError)], 1u);
+  EXPECT_EQ(r.backend.counters().faults, 1u);
+  EXPECT_EQ(r.backend.counters().bus_errors, 1u);
+  EXPECT_FALSE(r.backend.enabled());
+  // Latched: read returns the code, the next write is the safe packet, enable is refused.
+  EXPECT_EQ(r.read(), HalStatus::kBusError);  // period 3
+  EXPECT_EQ(r.write(Vec<double, 3>::Constant(0.01)), HalStatus::kOk);
+  EXPECT_TRUE(is_safe_packet(r.transport.log_entries().back()));
+  EXPECT_FALSE(r.transport.last_tx().motors_on());
+  EXPECT_TRUE(r.transport.held_torque().isZero());
+  EXPECT_EQ(r.backend.enable(), HalStatus::kDeviceFault);
+  EXPECT_EQ(r.backend.counters().faults, 1u);  // counted once, not per write while latched
+  // reset_fault() re-runs the start sequence; the device must be homed again before enable.
+  ASSERT_EQ(r.backend.reset_fault(), HalStatus::kOk);
+  EXPECT_EQ(r.backend.omni_counters().restarts, 1u);
+  EXPECT_EQ(r.backend.fault(), OmniFault::kNone);
+  EXPECT_EQ(r.backend.enable(), HalStatus::kInvalidConfig);
 }
 
 // ---------------------------------------------------------------------------------------------

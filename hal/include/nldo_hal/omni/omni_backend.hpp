@@ -24,7 +24,8 @@
 // kJointNotHomed until homed.
 //
 // Faults. Each one FIRST transmits the safe packet (DAC 0x7FF on all motors, motors off), then
-// latches fault() and counts; read() then returns its code until reset_fault():
+// latches fault() and counts; read() then returns its code until reset_fault() (it still takes
+// and drops the packets, keeping the device's pace):
 //   kShortPacket      packet length != 44                     -> kMalformedInput
 //   kCounterJump      more than max_lost_packets lost at once -> kBusError (lost ones counted)
 //   kStuckData        identical packets for >= stuck_timeout  -> kDeviceFault (kStaleData before)
@@ -33,6 +34,8 @@
 //   kEncoderJump      implausible encoder step                -> kMalformedInput
 //   kLockedJointMoved N = 2 and theta2 left its lock          -> kDeviceFault
 //   kTransportError   receive/transmit failed                 -> kBusError
+//                     (a packet write() cannot transmit latches it too: write() returns
+//                     kBusError, after the safe packet has been tried once more)
 // reset_fault() re-runs the discovery and start sequence for kBusReset, kNoData, kStuckData and
 // kTransportError (it returns kDeviceFault if that fails: the cause persists) and requires a new
 // homing after every fault that may have broken encoder continuity (all but kShortPacket and
@@ -225,7 +228,10 @@ class OmniBackend {
   HalStatus read(State& out) noexcept {
     if (!configured_) return HalStatus::kNotConfigured;
     ++counters_.reads;
-    if (fault_ != OmniFault::kNone) return read_error(fault_status(fault_));
+    if (fault_ != OmniFault::kNone) {
+      discard_packets();
+      return read_error(fault_status(fault_));
+    }
     if (t_.take_bus_reset()) return fail(OmniFault::kBusReset);
 
     bool got = false;
@@ -291,6 +297,7 @@ class OmniBackend {
     }
     if (!transmit(p)) {
       ++counters_.write_errors;
+      if (fault_ == OmniFault::kNone) latch(OmniFault::kTransportError);
       return HalStatus::kBusError;
     }
     return HalStatus::kOk;
@@ -417,8 +424,25 @@ class OmniBackend {
     }
   }
 
-  // The fault reaction: safe packet FIRST, then the bookkeeping.
+  // While a fault is latched read() still takes the packets (one wait, then what is queued)
+  // and drops them: it keeps the device's pace, so the safe packet of the next write() goes
+  // out in the next period, and it leaves no backlog of old packets for after the reset.
+  void discard_packets() noexcept {
+    for (int i = 0; i < kMaxPacketsPerRead; ++i) {
+      std::size_t len = 0;
+      if (t_.receive(buf_, sizeof buf_, len, i == 0 ? config_.receive_timeout_us : 0u) != OmniIo::kOk)
+        break;
+    }
+  }
+
+  // A fault found by read(): latched, and read() returns its code.
   HalStatus fail(OmniFault f) noexcept {
+    latch(f);
+    return read_error(fault_status(f));
+  }
+
+  // The fault reaction: safe packet FIRST, then the bookkeeping.
+  void latch(OmniFault f) noexcept {
     send_safe();
     enabled_ = false;
     fault_ = f;
@@ -427,7 +451,6 @@ class OmniBackend {
     if (f == OmniFault::kBusReset || f == OmniFault::kNoData || f == OmniFault::kCounterJump ||
         f == OmniFault::kTransportError)
       ++counters_.bus_errors;
-    return read_error(fault_status(f));
   }
 
   HalStatus read_error(HalStatus s) noexcept {
