@@ -29,12 +29,14 @@ include(${CMAKE_CURRENT_LIST_DIR}/aarch64.cmake)
 # The control loop (nldo_fw/control_loop.hpp) over the simulation backend.
 nldo_add_gtest(nldo_control_loop_tests SOURCES test_control_loop.cpp LIBS nldo::sim nldo_hal nldo_firmware)
 # The fault matrix (issue 14): every injected fault x every host backend (SimBackend, the CAN
-# master over the drive emulator, the Omni over the simulated device) through ControlLoop; writes
+# master over the drive emulator, the Omni over the simulated device, the Cortex-M images'
+# ReplayBackend) through ControlLoop; writes
 # the Markdown table to $NLDO_FAULT_MATRIX_OUT (default below; docs/fault-matrix.md is a copy).
 if(TARGET nldo_omni AND TARGET nldo_can)
   nldo_add_gtest(nldo_fault_matrix_tests SOURCES test_fault_matrix.cpp
     LIBS nldo::can_emulator nldo_can nldo::omni nldo_omni_device nldo::sim nldo_hal nldo_firmware)
-  target_include_directories(nldo_fault_matrix_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/can_emulator)
+  target_include_directories(nldo_fault_matrix_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/can_emulator
+    ${PROJECT_SOURCE_DIR}/firmware/cortex_m)
   target_compile_definitions(nldo_fault_matrix_tests PRIVATE
     NLDO_FAULT_MATRIX_DEFAULT_OUT="${CMAKE_CURRENT_BINARY_DIR}/fault-matrix.md")
 endif()

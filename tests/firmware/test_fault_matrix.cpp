@@ -5,8 +5,13 @@
 //     (drive faults, EMCY, TPDO silence, heartbeat loss, garbage frames, error frames, transmit
 //     failures on the master's endpoint);
 //   - OmniBackend over the simulated PHANToM Omni and the section 6 plant (SimOmniFault);
+//   - the Cortex-M images' ReplayBackend (firmware/cortex_m/replay_backend.hpp, the same source
+//     the host twin of the images builds) in the SCARA Q16.16 and float images' configuration,
+//     on a recording of the pick-and-place reference: the faults a replay can have (the
+//     recording ends; a sample outside the Q16.16 step's range). Its samples are Q16.16
+//     integers, so a non-finite sample cannot occur;
 //   - on each backend, the loop-level faults: a NaN or Inf in the reference (the controller's
-//     own check, kControllerFault).
+//     own check, kControllerFault; not for Q16.16, whose reference cannot hold one).
 // For each row the test measures, from the injection (cycle 1 = the first cycle after it): the
 // cycle in which the loop latched the fault, the cycle in which the actuator side is at zero
 // torque (the backend's applied torque; CAN: every drive's target and actual torque 0 and the
@@ -55,6 +60,7 @@
 #include "nldo_sim/omni/simulated_omni.hpp"
 #include "nldo_sim/phantom_study.hpp"
 #include "nldo_sim/scara_study.hpp"
+#include "replay_backend.hpp"
 #include "scara_can_rig.hpp"
 
 namespace nldo::test {
@@ -444,6 +450,93 @@ struct OmniRig {
   int poison_cycles = 0;
 };
 
+
+// ---- the Cortex-M replay: ReplayBackend on a recording, the SCARA images' controller ----------
+// The recording is the pick-and-place reference (q, qd) in Q16.16 raw, as the images' recording
+// is; the controller is the images' (firmware/cortex_m/app.cpp: Kp = 2, Kv = 1.5, Y = 95.8,
+// 100 N.m, no input bounds). A recording is long enough for every row (warm-up, fault, recovery).
+template <class S>
+struct ReplayRig {
+  static constexpr const char* kName = fixed::is_q_v<S> ? "Cortex-M replay, SCARA Q16.16 (host build)"
+                                                        : "Cortex-M replay, SCARA float (host build)";
+  using Backend = fw::ReplayBackend<S, 4>;
+  using Ctl = control::JointController<model::Scara<S>>;
+  using Loop = fw::ControlLoop<Backend, Ctl, 16>;
+  static constexpr int kSamples = 600;
+
+  explicit ReplayRig(int samples = kSamples)
+      : q_raw(new std::int32_t[kSamples][4]),
+        qd_raw(new std::int32_t[kSamples][4]),
+        backend(q_raw.get(), qd_raw.get(), samples, static_cast<std::uint32_t>(kPeriodUs)),
+        ctl(model),
+        loop(backend, ctl) {
+    for (int i = 0; i < kSamples; ++i) {
+      const auto r = reference(i);
+      for (int j = 0; j < 4; ++j) {
+        q_raw[i][j] = static_cast<std::int32_t>(std::lround(r.q(j) * 65536.0));
+        qd_raw[i][j] = static_cast<std::int32_t>(std::lround(r.qd(j) * 65536.0));
+      }
+    }
+  }
+  static control::Reference<double, 4> reference(int k) {
+    return sim::pick_and_place<4>(sim::scara_pick_and_place_target(), 2.0,
+                                  static_cast<double>(k) * 1e-3);
+  }
+  bool start() {
+    typename Ctl::Config cfg;
+    cfg.gains.kp = Vec<S, 4>::Constant(S(2));
+    cfg.gains.kv = Vec<S, 4>::Constant(S(1.5));
+    cfg.observer.y = observer::scalar_gain<4>(95.8);
+    cfg.torque_limit = Vec<S, 4>::Constant(S(100));
+    cfg.observer.period_s = 1e-3;
+    return loop.configure(typename Loop::Config{}, cfg) == LoopError::kNone &&
+           loop.request_enable() == LoopError::kNone;
+  }
+  typename Loop::Result cycle() {
+    auto ref = reference(static_cast<int>(k++));
+    if (poison_cycles > 0) {
+      --poison_cycles;
+      poison(ref, poison_kind);
+    }
+    control::Reference<S, 4> r;
+    for (int j = 0; j < 4; ++j) {
+      r.q(j) = S(ref.q(j));
+      r.qd(j) = S(ref.qd(j));
+      r.qdd(j) = S(ref.qdd(j));
+    }
+    const auto out = loop.cycle(r);
+    typename Loop::Record rec;
+    while (loop.telemetry().pop(rec)) {}
+    return out;
+  }
+  // The replay's output (what the image hands to its output stage): zero unless enabled.
+  bool actuator_zero() const { return backend.applied_torque().isZero(S(0)); }
+  std::string reaction() const { return "zero torque (the replay's output)"; }
+  bool reaction_ok() const { return actuator_zero(); }
+  Loop& lp() { return loop; }
+  Counters counters() const {
+    Counters c;
+    add_loop(c, loop.counters());
+    add_hal(c, backend.counters());
+    add_controller(c, ctl.counters());
+    c["ctl.saturated_steps"] = ctl.counters().saturated_steps;
+    return c;
+  }
+  // The sample the next cycle reads (one read per cycle from the first).
+  int next_sample() const { return static_cast<int>(k); }
+
+  std::unique_ptr<std::int32_t[][4]> q_raw, qd_raw;
+  model::Scara<S> model;
+  Backend backend;
+  Ctl ctl;
+  Loop loop;
+  std::uint32_t k = 0;
+  RefPoison poison_kind = RefPoison::kNone;
+  int poison_cycles = 0;
+};
+using ReplayQ16Rig = ReplayRig<fixed::Q<16>>;
+using ReplayFloatRig = ReplayRig<float>;
+
 // ---- one row --------------------------------------------------------------------------------------
 template <class R>
 struct Spec {
@@ -465,6 +558,12 @@ struct Spec {
   std::string prerequisite_text;
   // Further checks on the counters' deltas over the cycles observed (traffic counters included).
   std::function<void(const Counters& delta, int cycles)> check;
+  // The rig (nullptr: default-constructed), for a fault that is a property of the rig itself.
+  std::function<std::unique_ptr<R>()> make;
+  // A known gap (what is wrong, and where): the row is run as a tolerated one (held cycles,
+  // counted, no fault within the window), so that a fix of the gap fails the row here and the
+  // row is then moved to the fault it should be.
+  std::string gap;
 };
 
 struct Row {
@@ -493,7 +592,7 @@ Row run_row(const Spec<R>& spec) {
   Row row;
   row.backend = R::kName;
   row.fault = spec.fault;
-  auto rig = std::make_unique<R>();
+  auto rig = spec.make ? spec.make() : std::make_unique<R>();
   if (!rig->start()) {
     ADD_FAILURE() << "the rig does not start";
     return row;
@@ -559,6 +658,10 @@ Row run_row(const Spec<R>& spec) {
                                                           " cycle(s), the loop keeps running"
                                                     : "not a fault: the loop keeps running";
     row.bound = spec.bound_reason;
+    if (!spec.gap.empty()) {
+      row.error = "none: **gap**";
+      row.recovery = "**gap**: " + spec.gap;
+    }
     return row;
   }
 
@@ -1017,7 +1120,12 @@ std::vector<Spec<OmniRig>> omni_specs() {
     x.fault = "transmit fails (1 period)";
     x.inject = [](OmniRig& r) { return r.inject(F::kTransmitFail, 1); };
     x.expect = LoopError::kWriteFailed;
-    x.must_count = {"hal.write_errors", "omni.transmit_errors"};
+    // The backend latches kTransportError in that write() (its safe packet cannot go out in
+    // that period either: zero torque with the next period's packet).
+    x.must_count = {"hal.write_errors", "omni.transmit_errors",
+                    "omni.faults_by_kind[transport error]"};
+    x.prerequisite = dock;  // its reset re-runs the start sequence
+    x.prerequisite_text = "re-homing in the inkwell";
     s.push_back(x);
   }
   {
@@ -1038,6 +1146,51 @@ std::vector<Spec<OmniRig>> omni_specs() {
 }
 
 template <class R>
+std::vector<Spec<R>> replay_specs() {
+  const typename R::Loop::Config lc{};
+  const int n_timeout = static_cast<int>(lc.timeout_us / kPeriodUs) + 1;
+  std::vector<Spec<R>> s;
+  {
+    Spec<R> x;
+    x.fault = "end of the recording (no sample after the " + std::to_string(kWarmUp) + " warm-up cycles)";
+    x.make = [] { return std::make_unique<R>(kWarmUp); };
+    x.inject = [](R&) { return true; };
+    // replay_backend.hpp says the loop then faults on the sample age; it does not: after the
+    // last sample now_us() stays at that sample's time, so the age never grows. Expected once
+    // fixed: kSensorTimeout within n_timeout cycles, and a recovery rule for a cause that
+    // cannot go away (the recording has ended; configure() replays it from the start).
+    x.window = 20;
+    x.bound_reason = "timeout " + std::to_string(lc.timeout_us) + " us (the " +
+                     std::to_string(n_timeout) + "rd missing sample, by the backend's clock)";
+    x.must_count = {"loop.missing_samples", "loop.held_cycles", "hal.lost_samples"};
+    x.check = [](const Counters& d, int cycles) {
+      EXPECT_EQ(d.count("loop.held_cycles") ? d.at("loop.held_cycles") : 0u,
+                static_cast<std::uint64_t>(cycles))
+          << "every cycle after the end holds the last torque";
+    };
+    x.gap = "the last torque is held indefinitely: `ReplayBackend::now_us()` stays at the last "
+            "sample's time after the recording ends, so the loop's sample age never exceeds the "
+            "timeout (its header says the loop faults on the age); the images stop cycling at the "
+            "recording's end, which hides it there";
+    s.push_back(x);
+  }
+  if constexpr (fixed::is_q_v<typename R::Backend::Scalar>) {
+    Spec<R> x;
+    x.fault = "sample out of the step's range (joint 1 q̇ = raw INT32_MAX, 32768 rad/s, 1 sample)";
+    x.inject = [](R& r) {
+      r.qd_raw[r.next_sample()][0] = INT32_MAX;
+      return true;
+    };
+    x.expect = LoopError::kControllerFault;
+    x.must_count = {"ctl.faulted_steps", "ctl.saturated_steps"};
+    s.push_back(x);
+  } else {
+    add_reference_rows(s);
+  }
+  return s;
+}
+
+template <class R>
 void run_all(const std::vector<Spec<R>>& specs, std::vector<Row>& rows) {
   for (const Spec<R>& spec : specs) rows.push_back(run_row(spec));
 }
@@ -1051,7 +1204,8 @@ std::string output_path() {
 std::string markdown(const std::vector<Row>& rows) {
   std::ostringstream md;
   md << "# Fault matrix\n\n"
-        "Every fault the host can inject, into every backend it has, with the firmware's "
+        "Every fault the host can inject, into every backend it has (the Cortex-M replay on "
+        "its host build),\nwith the firmware's "
         "`ControlLoop` and\n"
         "the SCARA or PHANToM controller of the studies in a closed loop at 1 kHz (simulated "
         "time). This page\n"
@@ -1096,7 +1250,20 @@ std::string markdown(const std::vector<Row>& rows) {
         "error is\n"
         "*none* is a tolerated transient: the loop holds the last torque or ignores the frame, "
         "keeps\n"
-        "running, and the test asserts it is counted.\n\n";
+        "running, and the test asserts it is counted. A row marked **gap** is a known defect, "
+        "run as it\n"
+        "behaves today (and asserted so, so that its fix shows here) until it is fixed.\n\n"
+        "The Cortex-M rows run the images' `ReplayBackend` (`firmware/cortex_m/replay_backend.hpp`)"
+        " on the\n"
+        "host, with the SCARA images' controller, on a 600-sample recording of the pick-and-place "
+        "reference\n"
+        "in Q16.16: its faults are those of a recording (it ends; a sample beyond the Q16.16 "
+        "step's range).\n"
+        "A non-finite sample cannot occur (the samples are integers). The images configure no "
+        "`InputBounds`,\n"
+        "so in float a finite sample beyond the range is not rejected as such; in Q16.16 the "
+        "step's\n"
+        "saturation makes it a fault (the row).\n\n";
   md << "| backend | fault injected | loop error | latched in cycle | zero torque in cycle | bound "
         "on the latch | "
         "zero-torque command | counters that moved | reset_fault() + request_enable() |\n";
@@ -1113,6 +1280,8 @@ TEST(FaultMatrix, EveryFaultOnEveryBackendReachesZeroTorqueCountedAndRecovers) {
   run_all(sim_specs(), rows);
   run_all(can_specs(), rows);
   run_all(omni_specs(), rows);
+  run_all(replay_specs<ReplayQ16Rig>(), rows);
+  run_all(replay_specs<ReplayFloatRig>(), rows);
   ASSERT_FALSE(rows.empty());
   const std::string path = output_path();
   std::ofstream out(path);
