@@ -4,13 +4,13 @@
 # seed corpus (tests/fuzz/corpus/<target>/, left unchanged: new inputs go to build/fuzz/run/).
 # A finding (a property violation, a sanitizer report, a crash, a timeout) fails the step; its
 # reproducer and log are in build/fuzz/run/<target>/. Runs after the normal suite
-# (toolchain/run-tests.sh); the runs take 6 x 30 s, and with the clang build (about 90 s on
-# 2 cores from a clean clone) the step stays within 5 minutes.
-# Usage: toolchain/run-fuzz.sh [seconds per target]   (default 30)
+# (toolchain/run-tests.sh); the runs take 7 x 15 s, and with the clang build (about 2.5 min on
+# 2 cores from a clean clone; docs/robustness.md) the step stays within 5 minutes.
+# Usage: toolchain/run-fuzz.sh [seconds per target]   (default 15)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-seconds="${1:-30}"
+seconds="${1:-15}"
 ./toolchain/install-deps.sh --fuzz
 cmake --preset fuzz
 cmake --build --preset fuzz -j "$(nproc)"
