@@ -4,20 +4,21 @@
 # seed corpus (tests/fuzz/corpus/<target>/, left unchanged: new inputs go to build/fuzz/run/).
 # A finding (a property violation, a sanitizer report, a crash, a timeout) fails the step; its
 # reproducer and log are in build/fuzz/run/<target>/. Runs after the normal suite
-# (toolchain/run-tests.sh); the runs take 6 x 30 s, and with the clang build (about 90 s on
-# 2 cores from a clean clone) the step stays within 5 minutes.
-# Usage: toolchain/run-fuzz.sh [seconds per target]   (default 30)
+# (toolchain/run-tests.sh); the runs take 7 x 15 s, and with the clang build (about 2.5 min on
+# 2 cores from a clean clone; docs/robustness.md) the step stays within 5 minutes.
+# Usage: toolchain/run-fuzz.sh [seconds per target]   (default 15)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-seconds="${1:-30}"
+seconds="${1:-15}"
 ./toolchain/install-deps.sh --fuzz
 cmake --preset fuzz
 cmake --build --preset fuzz -j "$(nproc)"
 
 # Third-party leaks (urdfdom's model graph) are suppressed; nldo's own are findings.
 export LSAN_OPTIONS="suppressions=$root/tests/fuzz/lsan.supp${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
-targets=(fuzz_q_differential fuzz_can_codec fuzz_can_backend_rx fuzz_omni_rx fuzz_parsers fuzz_control_step)
+targets=(fuzz_q_differential fuzz_can_codec fuzz_can_backend_rx fuzz_omni_rx fuzz_parsers fuzz_control_step
+         fuzz_control_loop)
 passed=0
 failed=0
 for t in "${targets[@]}"; do
