@@ -41,6 +41,9 @@ endif()
 # Contact reactions (stop 0, stop 1, reflex) of the control loop over SimBackend.
 nldo_add_gtest(nldo_contact_reaction_tests SOURCES test_contact_reactions.cpp
   LIBS nldo::sim nldo_hal nldo_firmware)
+# The back-off reflex (along the estimated force at the isolated link's contact point).
+nldo_add_gtest(nldo_contact_back_off_tests SOURCES test_contact_back_off.cpp
+  LIBS nldo::sim nldo_hal nldo_firmware)
 # The Cortex-M SysTick time arithmetic across its wraps (a header of firmware/cortex_m).
 nldo_add_gtest(nldo_systick_time_tests SOURCES test_systick_time.cpp)
 target_include_directories(nldo_systick_time_tests PRIVATE ${PROJECT_SOURCE_DIR}/firmware/cortex_m)

@@ -48,8 +48,8 @@
 //
 // Contact reactions (contact_reaction.hpp, docs/contact.md): an optional Supervisor, called
 // after each controller step with q, qd, tau_d^ and the torque, reports events; the reaction of
-// Config::reaction (none, stop category 0, stop category 1, reflex hold) acts on a collision
-// onset in the same cycle. Without a supervisor the loop is unchanged.
+// Config::reaction (none, stop category 0, stop category 1, reflex hold, reflex back-off) acts
+// on a collision onset in the same cycle. Without a supervisor the loop is unchanged.
 //
 // Telemetry: one record per cycle of a configured loop into a single-producer single-consumer
 // ring of TelemetryCapacity records (a power of two). When the consumer (a lower-priority task,
@@ -351,9 +351,11 @@ class ControlLoop {
 
   // kFault only. Clears the backend's latched fault, then returns to kWaitingForEnable (or to
   // kBoot if the loop was never configured). The next enable needs a new request_enable().
-  // In a reflex hold (kRunning) it ends the hold: zero torque, disable, kWaitingForEnable.
+  // In a reflex (hold or back-off, kRunning) it ends the reflex: zero torque, disable,
+  // kWaitingForEnable.
   LoopError reset_fault() {
-    if (state_ == LoopState::kRunning && reaction_ == ReactionKind::kReflexHold) {
+    if (state_ == LoopState::kRunning && (reaction_ == ReactionKind::kReflexHold ||
+                                          reaction_ == ReactionKind::kReflexBackOff)) {
       zero_and_disable();
       reaction_ = ReactionKind::kNone;
       state_ = LoopState::kWaitingForEnable;
@@ -423,7 +425,8 @@ class ControlLoop {
         ++reaction_counters_.reflex_cycles;
       } else {
         const bool stopping = Supervisor::kActive && reaction_ == ReactionKind::kStop1;
-        const Reference& used = stopping ? stop_reference() : ref;
+        const bool backing_off = Supervisor::kActive && reaction_ == ReactionKind::kReflexBackOff;
+        const Reference& used = stopping ? stop_reference() : (backing_off ? back_off_reference() : ref);
         const auto out = controller_.step(sample_.q, sample_.qd, used);
         r.step_error = out.error;
         if (out.error != StepError::kNone) return fault_result(r, LoopError::kControllerFault);
@@ -460,12 +463,24 @@ class ControlLoop {
   const Ring& telemetry() const { return telemetry_; }
   ReactionKind reaction() const { return reaction_; }  // the reaction in progress (kRunning)
   const ReactionCounters& reaction_counters() const { return reaction_counters_; }
+  // The last back-off planned or refused (outcome kNoGeometry before any), and its duration.
+  const BackOffPlan<Scalar, kDof>& back_off_plan() const { return back_off_plan_; }
+  double back_off_duration_s() const { return back_off_motion_.duration_s(); }
 
  private:
   bool reaction_config_ok(const ReactionConfig& c) const {
     if (static_cast<std::size_t>(c.kind) >= code_count<ReactionKind>()) return false;
     if (c.kind == ReactionKind::kNone) return true;
     if (!Supervisor::kActive || supervisor_ == nullptr) return false;
+    if (c.kind == ReactionKind::kReflexBackOff) {
+      if (!Supervisor::kCanBackOff) return false;
+      if (!is_finite(c.back_off_distance_m) || !(c.back_off_distance_m > 0.0) ||
+          !is_finite(c.back_off_speed_mps) || !(c.back_off_speed_mps > 0.0))
+        return false;
+      const double t =
+          BackOffMotion<Scalar, kDof>::duration_for(c.back_off_distance_m, c.back_off_speed_mps);
+      return is_finite(t) && t >= 1e-6 && t <= kMaxStopTimeS;
+    }
     return c.kind != ReactionKind::kStop1 ||
            (is_finite(c.stop_time_s) && c.stop_time_s >= 1e-6 && c.stop_time_s <= kMaxStopTimeS);
   }
@@ -492,6 +507,23 @@ class ControlLoop {
         stop_start_us_ = backend_.now_us();
         stop_ramp_.start(sample_.q, sample_.qd, config_.reaction.stop_time_s);
         return LoopError::kNone;
+      case ReactionKind::kReflexBackOff:
+        back_off_plan_ = supervisor_->plan_back_off(sample_.q, r.tau_hat, v.event.isolated_link,
+                                                    config_.reaction.back_off_distance_m);
+        if (back_off_plan_.outcome == BackOffOutcome::kPlanned) {
+          stop_start_us_ = backend_.now_us();
+          back_off_motion_.start(sample_.q, back_off_plan_.dq,
+                                 BackOffMotion<Scalar, kDof>::duration_for(
+                                     config_.reaction.back_off_distance_m,
+                                     config_.reaction.back_off_speed_mps));
+          return LoopError::kNone;
+        }
+        // Not estimable: the reflex hold instead, counted with its reason.
+        ++reaction_counters_.back_off_fallbacks;
+        ++reaction_counters_
+              .back_off_fallbacks_by_outcome[static_cast<int>(back_off_plan_.outcome)];
+        reaction_ = ReactionKind::kReflexHold;
+        [[fallthrough]];
       case ReactionKind::kReflexHold:
         if (!supervisor_->hold_torque(sample_.q, cmd_torque)) return LoopError::kSupervisorFault;
         ++reaction_counters_.reflex_cycles;
@@ -512,6 +544,12 @@ class ControlLoop {
   const Reference& stop_reference() noexcept {
     ++reaction_counters_.stop1_cycles;
     stop_reference_ = stop_ramp_.at(static_cast<double>(stop_elapsed_us()) * 1e-6);
+    return stop_reference_;
+  }
+
+  const Reference& back_off_reference() noexcept {
+    ++reaction_counters_.back_off_cycles;
+    stop_reference_ = back_off_motion_.at(static_cast<double>(stop_elapsed_us()) * 1e-6);
     return stop_reference_;
   }
 
@@ -650,6 +688,8 @@ class ControlLoop {
   LoopCounters counters_{};
   ReactionKind reaction_ = ReactionKind::kNone;
   StopRamp<Scalar, kDof> stop_ramp_{};
+  BackOffMotion<Scalar, kDof> back_off_motion_{};
+  BackOffPlan<Scalar, kDof> back_off_plan_{};
   Reference stop_reference_{};
   std::uint64_t stop_start_us_ = 0;
   std::uint64_t stop_time_us_ = 0;
