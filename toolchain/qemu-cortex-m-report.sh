@@ -13,7 +13,9 @@
 #   cycles for loads, branches, multiplies and libgcc's 64-bit division);
 #   stack: painted high-water mark of the whole run and the static bound from
 #   -fcallgraph-info=su (firmware/cortex_m/tools/stack_bound.py);
-#   controller state (sizeof JointController) and the whole loop object.
+#   controller state (sizeof JointController) and the whole loop object;
+#   instructions per CollisionDetector::step (the detector the loop's supervisor runs every
+#   cycle, in the image's scalar), stepped alone on the same samples.
 # A second Cortex-M3 build compiles the 1 kHz path at -O2 (NLDO_FW_HOT_PATH_FLAGS=-O2) to show
 # what optimising it for speed would buy and cost against the default all -Os image.
 #
@@ -39,8 +41,8 @@ build() {  # build <dir> <cpu> <hot flags>
 
 value() { awk -v k="$1" '$1 == k { print $2 }' "$2"; }
 
-echo "| image | CPU | hot path | flash B (of it replay data) | static RAM B | instr/step mean (max) | instr/cycle mean (max) | 1 kHz budget used | stack painted / static bound B | controller state B |"
-echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+echo "| image | CPU | hot path | flash B (of it replay data) | static RAM B | instr/step mean (max) | instr/cycle mean (max) | instr/detect mean (max) | 1 kHz budget used | stack painted / static bound B | controller state B |"
+echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
 for spec in "cortex-m3:mps2-an385:72:-Os" "cortex-m4f:mps2-an386:168:-Os" "cortex-m3-o2:mps2-an385:72:-O2"; do
   IFS=: read -r dir machine mhz hot <<<"$spec"
   cpu=${dir%-o2}
@@ -72,10 +74,12 @@ step = (v["step_ticks_mean_x100"] / 100.0 - ovh) * ipt
 cyc = (v["cycle_ticks_mean_x100"] / 100.0 - ovh) * ipt
 step_max = (v["step_ticks_max"] - ovh) * ipt   # +-1 tick (40 instructions) resolution
 cyc_max = (v["cycle_ticks_max"] - ovh) * ipt
+det = (v["detect_ticks_mean_x100"] / 100.0 - ovh) * ipt
+det_max = (v["detect_ticks_max"] - ovh) * ipt
 budget = float(mhz) * 1e3                      # cycles per 1 ms period
 flash = int(text) + int(data)
 print(f"| {app} | {cpu} | {hot} | {flash} ({replay}) | {int(data) + int(bss)} | {step:.0f} ({step_max:.0f}) "
-      f"| {cyc:.0f} ({cyc_max:.0f}) | {100 * cyc_max / budget:.1f} % of {mhz} MHz "
+      f"| {cyc:.0f} ({cyc_max:.0f}) | {det:.0f} ({det_max:.0f}) | {100 * cyc_max / budget:.1f} % of {mhz} MHz "
       f"| {v['stack_used_bytes']} / {bound} | {v['controller_bytes']} |")
 PY
   done

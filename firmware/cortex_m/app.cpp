@@ -24,6 +24,12 @@
 // The run prints (all "name value" lines; the report script parses them):
 //   digest        FNV-1a of torque and tau_hat of every cycle (must match the host)
 //   step_digest   the same outputs from JointController::step called directly (must equal it)
+//   detector_digest  FNV-1a of the collision detector's output of every cycle (its events:
+//                 sample, kind, level, joint, isolated link, value and threshold bits; the
+//                 step's contact/collision flags), from the loop's supervisor; the detector
+//                 stepped alone on the direct step's outputs must give the same (checked)
+//   detector_events  events of the run (onsets + releases; the thresholds below make some)
+//   detect_ticks_mean_x100 / detect_ticks_max    CollisionDetector::step alone, SysTick ticks
 //   ticks_per_2e6_instructions  calibration: SysTick ticks for 2,000,000 known instructions
 //   tick_overhead_mean_x100     SysTick ticks of an empty measurement (two reads)
 //   cycle_ticks_mean_x100 / cycle_ticks_max      ControlLoop::cycle, SysTick ticks
@@ -100,15 +106,46 @@ typename Controller::Config controller_config() {
   return cfg;
 }
 
+// Detector thresholds for the image: low enough that the recorded motion's tau_d^ crosses
+// them (events on the record, to compare), with every threshold part in use.
+nldo::contact::DetectorConfig<kDof> detector_config() {
+  nldo::contact::DetectorConfig<kDof> c;
+  c.level[0].static_part = nldo::Vec<double, kDof>::Constant(0.05);
+  c.level[0].velocity_gain = nldo::Vec<double, kDof>::Constant(0.02);
+  c.level[0].model_gain = nldo::Vec<double, kDof>::Constant(0.01);
+  c.level[1].static_part = nldo::Vec<double, kDof>::Constant(0.1);
+  c.level[1].velocity_gain = nldo::Vec<double, kDof>::Constant(0.04);
+  c.level[1].model_gain = nldo::Vec<double, kDof>::Constant(0.02);
+  c.debounce_samples = 2;
+  c.release_samples = 3;
+  return c;
+}
+
 // FNV-1a over the bit patterns of the outputs.
 struct Digest {
   std::uint32_t state = 2166136261u;
+  void add_byte(unsigned char byte) { state = (state ^ byte) * 16777619u; }
+  void add_scalar(const Scalar& value) {
+    unsigned char bytes[sizeof(Scalar)];
+    std::memcpy(bytes, &value, sizeof(Scalar));
+    for (unsigned char byte : bytes) add_byte(byte);
+  }
+  void add_event(std::uint32_t sample, nldo::contact::EventKind kind, nldo::contact::ContactLevel level,
+                 std::int8_t joint, std::int8_t link, const Scalar& value, const Scalar& threshold) {
+    for (int b = 0; b < 4; ++b) add_byte(static_cast<unsigned char>(sample >> (8 * b)));
+    add_byte(static_cast<unsigned char>(kind));
+    add_byte(static_cast<unsigned char>(level));
+    add_byte(static_cast<unsigned char>(joint));
+    add_byte(static_cast<unsigned char>(link));
+    add_scalar(value);
+    add_scalar(threshold);
+  }
   void add(const Vector& v) {
     for (int i = 0; i < kDof; ++i) {
       const Scalar value = v(i);
       unsigned char bytes[sizeof(Scalar)];
       std::memcpy(bytes, &value, sizeof(Scalar));
-      for (unsigned char byte : bytes) state = (state ^ byte) * 16777619u;
+      for (unsigned char byte : bytes) add_byte(byte);
     }
   }
 };
@@ -169,7 +206,9 @@ extern "C" void nldo_fw_on_watchdog() {
 
 namespace nldo::fw::app {
 Controller g_controller(g_model);
-Loop g_loop(g_backend, g_controller);
+Supervisor g_supervisor(g_model);
+Detector g_detector;
+Loop g_loop(g_backend, g_controller, &g_supervisor);
 }  // namespace nldo::fw::app
 
 int main() {
@@ -177,6 +216,8 @@ int main() {
   Reference ref;
   for (int i = 0; i < kDof; ++i) ref.q(i) = nldo::from_double<Scalar>(kSetPoint[i]);
 
+  if (!g_supervisor.configure(detector_config()).ok()) ++failures;
+  if (!g_detector.configure(detector_config()).ok()) ++failures;
   typename Loop::Config loop_config;
   if (g_loop.configure(loop_config, controller_config()) != nldo::fw::LoopError::kNone) ++failures;
   if (g_loop.request_enable() != nldo::fw::LoopError::kNone) ++failures;
@@ -202,6 +243,7 @@ int main() {
 
   // --- the firmware loop on the recorded sequence ---
   Digest digest;
+  Digest detector_digest;  // the supervisor's event of each cycle (at most one is kept per cycle)
   TickStats cycle_ticks;
   [[maybe_unused]] std::uint32_t overruns = 0;
   [[maybe_unused]] std::uint32_t period_ticks_max = 0;  // paced: ticks from the period start to cycle end
@@ -236,6 +278,9 @@ int main() {
     if (r.state != nldo::fw::LoopState::kRunning || r.error != nldo::fw::LoopError::kNone) ++failures;
     digest.add(r.torque);
     digest.add(r.tau_hat);
+    if (r.event.present)
+      detector_digest.add_event(r.event.sample, r.event.kind, r.event.level, r.event.joint, r.event.isolated_link,
+                                r.event.value, r.event.threshold);
     while (g_loop.telemetry().pop(record)) {
     }  // the telemetry consumer (a lower-priority task on a real board)
   }
@@ -244,7 +289,10 @@ int main() {
 
   // --- the same control step called directly (the cost of JointController::step alone) ---
   Digest step_digest;
+  Digest direct_detector_digest;  // the same selection from the detector stepped alone
   TickStats step_ticks;
+  TickStats detect_ticks;
+  std::uint32_t detector_events = 0;
   g_controller.reset();
   for (int k = 0; k < rec::kRecordedSamples; ++k) {
     Vector q, qd;
@@ -259,7 +307,25 @@ int main() {
     if (out.error != nldo::StepError::kNone) ++failures;
     step_digest.add(out.torque_command);
     step_digest.add(out.tau_hat);
+    const std::uint32_t t2 = nldo_fw_ticks();
+    const auto d = nldo::fw::app::detect(static_cast<std::uint32_t>(k), out.tau_hat, qd, out.torque_command);
+    const std::uint32_t t3 = nldo_fw_ticks();
+    detect_ticks.add(t3 - t2);
+    if (d.error != nldo::StepError::kNone) ++failures;
+    detector_events += static_cast<std::uint32_t>(d.event_count);
+    // DetectorSupervisor's choice: the first collision onset, else the first event.
+    int chosen = d.event_count > 0 ? 0 : -1;
+    for (int e = d.event_count - 1; e >= 0; --e)
+      if (d.events[e].kind == nldo::contact::EventKind::kOnset &&
+          d.events[e].level == nldo::contact::ContactLevel::kCollision)
+        chosen = e;
+    if (chosen >= 0) {
+      const auto& e = d.events[chosen];
+      direct_detector_digest.add_event(e.sample, e.kind, e.level, e.joint, e.isolated_link, e.value, e.threshold);
+    }
   }
+  if (direct_detector_digest.state != detector_digest.state) ++failures;
+  if (detector_events == 0u) ++failures;  // the thresholds must make the comparison non-empty
   if (step_digest.state != digest.state) ++failures;
   if (g_controller.counters().saturated_steps != 0u) ++failures;
 
@@ -269,6 +335,8 @@ int main() {
   nldo_fw_write0(kName);
   print(" digest", digest.state, 16);
   print("step_digest", step_digest.state, 16);
+  print("detector_digest", detector_digest.state, 16);
+  print("detector_events", detector_events);
   print("samples", static_cast<std::uint32_t>(rec::kRecordedSamples));
   print("ticks_per_2e6_instructions", calibration);
   constexpr std::uint32_t n = static_cast<std::uint32_t>(rec::kRecordedSamples);
@@ -277,6 +345,8 @@ int main() {
   print("cycle_ticks_max", cycle_ticks.max);
   print("step_ticks_mean_x100", (step_ticks.sum * 100u + n / 2u) / n);
   print("step_ticks_max", step_ticks.max);
+  print("detect_ticks_mean_x100", (detect_ticks.sum * 100u + n / 2u) / n);
+  print("detect_ticks_max", detect_ticks.max);
 #if defined(NLDO_FW_PACED_1KHZ)
   print("paced_period_ticks", kReload + 1u);
   print("paced_busy_ticks_max", period_ticks_max);

@@ -53,15 +53,23 @@ using Vector = nldo::Vec<Scalar, kDof>;
 using Controller = nldo::control::JointController<Model>;
 using Backend = nldo::fw::ReplayBackend<Scalar, kDof>;
 inline constexpr std::size_t kTelemetryRecords = 16;  // drained every cycle by main()
-using Loop = nldo::fw::ControlLoop<Backend, Controller, kTelemetryRecords>;
+// The collision detector (in the image's scalar) supervises every cycle: events only
+// (ReactionKind::kNone), so the torque is the unsupervised loop's, bit for bit.
+using Supervisor = nldo::fw::DetectorSupervisor<Model>;
+using Detector = nldo::contact::CollisionDetector<Scalar, kDof>;
+using Loop = nldo::fw::ControlLoop<Backend, Controller, kTelemetryRecords, Supervisor>;
 using Reference = nldo::control::Reference<Scalar, kDof>;
 
 // Defined in app.cpp (static storage: their RAM is .bss, counted by arm-none-eabi-size).
 extern Controller g_controller;
+extern Supervisor g_supervisor;
+extern Detector g_detector;  // the same detector stepped on its own (the report's count)
 extern Loop g_loop;
 
 // control_step.cpp: one ControlLoop cycle, and one JointController step on its own.
 nldo::fw::CycleResult<Scalar, kDof> cycle(const Reference& ref);
 nldo::control::StepOutput<Scalar, kDof> step(const Vector& q, const Vector& qd, const Reference& ref);
+nldo::contact::DetectorStep<Scalar, kDof> detect(std::uint32_t sample, const Vector& tau_hat, const Vector& qd,
+                                                 const Vector& torque);
 
 }  // namespace nldo::fw::app

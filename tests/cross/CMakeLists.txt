@@ -161,7 +161,7 @@ foreach(app IN LISTS fw_apps)
   add_test(NAME cross.firmware_bit_exact_${app}
     COMMAND ${CMAKE_COMMAND} -DHOST=$<TARGET_FILE:nldo_fw_host_${app}> -DQEMU=${NLDO_QEMU_SYSTEM_ARM}
             "-DIMAGES=mps2-an385=${CMAKE_CURRENT_BINARY_DIR}/firmware-cortex-m3/nldo_fw_${app}.elf;mps2-an386=${CMAKE_CURRENT_BINARY_DIR}/firmware-cortex-m4f/nldo_fw_${app}.elf"
-            -DMIN_LINES=2 -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_digests.cmake)
+            -DMIN_LINES=3 -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_digests.cmake)
   set_tests_properties(cross.firmware_bit_exact_${app} PROPERTIES
     TIMEOUT 60 FIXTURES_REQUIRED "cross_cortex-m3_fw_built;cross_cortex-m4f_fw_built")
 endforeach()

@@ -55,9 +55,9 @@ class ChainContactGeometry {
     for (int r = 0; r < Rows; ++r)
       axes_[r] = (axes != nullptr && axes[r] >= 0 && axes[r] <= 2) ? axes[r] : r;
     for (int i = 0; i < N; ++i)
-      points_[i] = model::Point3<Scalar>{from_double<Scalar>(points[i].x),
-                                         from_double<Scalar>(points[i].y),
-                                         from_double<Scalar>(points[i].z)};
+      points_[i] =
+          model::Point3<Scalar>{from_double<Scalar>(points[i].x), from_double<Scalar>(points[i].y),
+                                from_double<Scalar>(points[i].z)};
   }
 
   int axis(int row) const { return axes_[row]; }

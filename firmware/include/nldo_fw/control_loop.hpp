@@ -508,8 +508,10 @@ class ControlLoop {
         stop_ramp_.start(sample_.q, sample_.qd, config_.reaction.stop_time_s);
         return LoopError::kNone;
       case ReactionKind::kReflexBackOff:
-        back_off_plan_ = supervisor_->plan_back_off(sample_.q, r.tau_hat, v.event.isolated_link,
-                                                    config_.reaction.back_off_distance_m);
+        // configure() accepts it only with a contact geometry; without one it is not compiled.
+        if constexpr (Supervisor::kCanBackOff)
+          back_off_plan_ = supervisor_->plan_back_off(sample_.q, r.tau_hat, v.event.isolated_link,
+                                                      config_.reaction.back_off_distance_m);
         if (back_off_plan_.outcome == BackOffOutcome::kPlanned) {
           stop_start_us_ = backend_.now_us();
           back_off_motion_.start(sample_.q, back_off_plan_.dq,
