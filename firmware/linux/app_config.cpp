@@ -180,7 +180,7 @@ ConfigStatus parse_app_config(const std::string& json_text, const std::string& e
   }
   AppConfig c;
   Reader r;
-  r.only_keys(j, "", {"period_us", "realtime", "run", "controller", "loop", "telemetry", "reference", "backend"});
+  r.only_keys(j, "", {"period_us", "realtime", "run", "controller", "loop", "telemetry", "reference", "contact", "backend"});
 
   std::int64_t i64 = 0;
   if (r.integer(j, "", "period_us", true, 50, 1000000, i64)) c.period_us = static_cast<std::uint32_t>(i64);
@@ -235,6 +235,32 @@ ConfigStatus parse_app_config(const std::string& json_text, const std::string& e
     r.string(*tel, "telemetry", "path", true, c.telemetry_path);
 
   if (const json* ref = r.child(j, "", "reference", false); ref != nullptr) parse_reference(r, *ref, c.reference);
+
+  if (const json* ct = r.child(j, "", "contact", false);
+      ct != nullptr && r.only_keys(*ct, "contact", {"contact_nm", "collision_nm", "velocity_gain", "model_gain", "debounce_samples",
+                                                    "release_samples", "release_ratio", "reaction", "stop_time_s"})) {
+    const std::string p = "contact";
+    ContactSection& k = c.contact;
+    k.enabled = true;
+    r.numbers(*ct, p, "contact_nm", true, false, 1e-9, kMax, k.contact_nm);
+    r.numbers(*ct, p, "collision_nm", true, false, 1e-9, kMax, k.collision_nm);
+    r.numbers(*ct, p, "velocity_gain", false, false, 0.0, kMax, k.velocity_gain);
+    r.numbers(*ct, p, "model_gain", false, false, 0.0, kMax, k.model_gain);
+    i64 = k.debounce_samples;
+    if (r.integer(*ct, p, "debounce_samples", false, 1, 100000, i64)) k.debounce_samples = static_cast<int>(i64);
+    i64 = k.release_samples;
+    if (r.integer(*ct, p, "release_samples", false, 1, 100000, i64)) k.release_samples = static_cast<int>(i64);
+    r.number(*ct, p, "release_ratio", false, 1e-9, 1.0, k.release_ratio);
+    std::string reaction = "none";
+    if (r.string(*ct, p, "reaction", false, reaction)) {
+      if (reaction == "none") k.reaction = ContactReaction::kNone;
+      else if (reaction == "stop0") k.reaction = ContactReaction::kStop0;
+      else if (reaction == "stop1") k.reaction = ContactReaction::kStop1;
+      else if (reaction == "reflex_hold") k.reaction = ContactReaction::kReflexHold;
+      else r.fail("contact.reaction", "expected \"none\", \"stop0\", \"stop1\" or \"reflex_hold\" (got \"" + reaction + "\")");
+    }
+    r.number(*ct, p, "stop_time_s", false, 1e-6, 1000.0, k.stop_time_s);
+  }
 
   if (const json* be = r.child(j, "", "backend", true); be != nullptr) {
     if (!be->is_object() || be->size() != 1) {
@@ -301,6 +327,15 @@ ConfigStatus check_joint_count(const AppConfig& c, int dof) {
     for (std::size_t i = 0; i < n; ++i)
       if ((!c.q_min.empty() && ref.target[i] < c.q_min[i]) || (!c.q_max.empty() && ref.target[i] > c.q_max[i]))
         return {false, "reference.target[" + std::to_string(i) + "]: outside controller.q_min/q_max"};
+  const ContactSection& ct = c.contact;
+  for (const ConfigStatus& s : {need(ct.contact_nm, "contact.contact_nm", true), need(ct.collision_nm, "contact.collision_nm", true),
+                                need(ct.velocity_gain, "contact.velocity_gain", true),
+                                need(ct.model_gain, "contact.model_gain", true)})
+    if (!s.ok) return s;
+  if (ct.enabled)
+    for (std::size_t i = 0; i < n; ++i)
+      if (ct.collision_nm[i] < ct.contact_nm[i])
+        return {false, "contact.collision_nm[" + std::to_string(i) + "]: must be >= contact.contact_nm[" + std::to_string(i) + "]"};
   if (dof < 32 && c.enable_mask >= (1u << dof))
     return {false, "loop.enable_mask: has bits beyond joint " + std::to_string(dof - 1)};
   return {};

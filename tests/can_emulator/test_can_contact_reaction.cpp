@@ -71,8 +71,13 @@ constexpr double kPushAt = 3.0;  // s, mid-manoeuvre (T = 10 s)
 // The in-process CAN rig; cycle() runs one loop cycle and the drives' SYNC processing.
 struct Rig {
   explicit Rig(fw::ReactionKind kind, double stop_time_s = 0.05)
-      : machine(scara_fd_machine()), plant(plant_model), coupling{plant, kPeriodS, sim::can::PlantClock::kSync},
-        bus(std::make_unique<Bus>()), emu(std::make_unique<Emu>()), sup(ctl_model), ctl(ctl_model) {
+      : machine(scara_fd_machine()),
+        plant(plant_model),
+        coupling{plant, kPeriodS, sim::can::PlantClock::kSync},
+        bus(std::make_unique<Bus>()),
+        emu(std::make_unique<Emu>()),
+        sup(ctl_model),
+        ctl(ctl_model) {
     EXPECT_TRUE(bus->attach(master_ep) && bus->attach(drive_ep));
     Emu::Config ec;
     EXPECT_TRUE(sim::can::emulator_config_from(machine, ec));
@@ -119,7 +124,8 @@ struct Rig {
     while (k < push_k + 500) {
       r = cycle();
       if (loop->reaction_counters().collision_onsets > 0) {
-        EXPECT_GE(k - 1, push_k) << "a detection before the push: free motion crossed the threshold";
+        EXPECT_GE(k - 1, push_k)
+            << "a detection before the push: free motion crossed the threshold";
         EXPECT_TRUE(r.event.present);
         EXPECT_EQ(r.event.joint, kPushedJoint);
         return r;
@@ -221,10 +227,11 @@ TEST(CanContactReaction, StopCategory1IsControlledTorqueThenPowerOffAfterTheStop
   rig->cycle();  // the shutdown's SYNC
   EXPECT_TRUE(rig->all_drives_off());
   for (int i = 0; i < 4; ++i) EXPECT_EQ(rig->emu->applied_torque(i), 0.0) << i;
-  std::printf("stop 1 over CAN, Ts = %.0f ms: %ld cycles of controller torque, max|qd| %.3f -> %.3f "
-              "rad/s, zero torque at cycle %ld, power stage off at cycle %ld after the detection\n",
-              kStopTime * 1e3, kStopCycles - 1, speed_at_detection, speed_at_end, kStopCycles,
-              kStopCycles + 1);
+  std::printf(
+      "stop 1 over CAN, Ts = %.0f ms: %ld cycles of controller torque, max|qd| %.3f -> %.3f "
+      "rad/s, zero torque at cycle %ld, power stage off at cycle %ld after the detection\n",
+      kStopTime * 1e3, kStopCycles - 1, speed_at_detection, speed_at_end, kStopCycles,
+      kStopCycles + 1);
 }
 
 TEST(CanContactReaction, ReflexHoldIsGravityAloneAtTheDrivesUntilReset) {
@@ -243,7 +250,9 @@ TEST(CanContactReaction, ReflexHoldIsGravityAloneAtTheDrivesUntilReset) {
     rig->ctl_model.nonlinear_effects(data, V4::Zero(), gravity);
     EXPECT_TRUE((r.torque.array() == gravity.array()).all()) << c;
     for (int i : {0, 1, 3}) EXPECT_EQ(rig->emu->applied_torque(i), 0.0) << c << " " << i;
-    EXPECT_LE(std::fabs(rig->emu->applied_torque(2) - gravity(2)), rig->half_quantum(2) * (1 + 1e-9)) << c;
+    EXPECT_LE(std::fabs(rig->emu->applied_torque(2) - gravity(2)),
+              rig->half_quantum(2) * (1 + 1e-9))
+        << c;
     EXPECT_TRUE(rig->emu->all_operation_enabled());
   }
   EXPECT_EQ(rig->loop->reaction_counters().reflex_cycles, 100u);

@@ -54,6 +54,9 @@ endif()
 
 nldo_add_gtest(nldo_firmware_linux_tests SOURCES test_linux_app.cpp
   LIBS nldo_linux_app nldo::sim nldo::hal nldo_firmware)
+# The application's "contact" section and the contact events in its summary.
+nldo_add_gtest(nldo_firmware_linux_contact_tests SOURCES test_linux_app_contact.cpp
+  LIBS nldo_linux_app nldo::sim nldo::hal nldo_firmware)
 target_compile_definitions(nldo_firmware_linux_tests PRIVATE
   NLDO_EXAMPLE_CONFIG="${PROJECT_SOURCE_DIR}/firmware/linux/config/scara_sim.json")
 
@@ -62,6 +65,13 @@ add_test(NAME firmware.linux_app.run_300_cycles
           -DCONFIG=${PROJECT_SOURCE_DIR}/firmware/linux/config/scara_sim.json
           -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/run_300 -DCYCLES=300
           -P ${CMAKE_CURRENT_SOURCE_DIR}/run_app.cmake)
+# The summary's contact events, end to end (the detector watching the simulated SCARA).
+add_test(NAME firmware.linux_app.contact_events
+  COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:nldo_joint_controller>
+          -DCONFIG=${PROJECT_SOURCE_DIR}/firmware/linux/config/scara_sim_contact.json
+          -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/contact_events -DCYCLES=3000
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/run_app_contact.cmake)
+set_tests_properties(firmware.linux_app.contact_events PROPERTIES TIMEOUT 90 LABELS integration)
 add_test(NAME firmware.linux_app.bad_config
   COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:nldo_joint_controller>
           -DCONFIG=${CMAKE_CURRENT_SOURCE_DIR}/bad_config.json

@@ -11,8 +11,8 @@
 //    counted with its reason;
 //  - bad back-off settings are rejected.
 // Thresholds come from a free-motion run of the same rig, as in test_contact_reactions.cpp.
-#include <Eigen/SVD>
 #include <gtest/gtest.h>
+#include <Eigen/SVD>
 
 #include <cmath>
 #include <cstdio>
@@ -20,8 +20,8 @@
 #include <string>
 #include <utility>
 
-#include "nldo/nldo.hpp"
 #include "nldo/model/scara_chain.hpp"
+#include "nldo/nldo.hpp"
 #include "nldo_fw/contact_geometry.hpp"
 #include "nldo_fw/contact_reaction.hpp"
 #include "nldo_fw/control_loop.hpp"
@@ -61,7 +61,9 @@ struct WalledScara {
   static constexpr int kDof = 4;
   using Plant = sim::StickSlipPlant<model::Scara<double>>;
   WalledScara(const model::Scara<double>& m, double payload_n)
-      : model(m), inner(m, sim::scara_friction_table2()), payload(sim::scara_payload_wrench(payload_n)) {}
+      : model(m),
+        inner(m, sim::scara_friction_table2()),
+        payload(sim::scara_payload_wrench(payload_n)) {}
   const auto& state() const { return inner.state(); }
   void start_at(const V4& q) {
     Plant::State st;
@@ -152,9 +154,10 @@ struct Rig {
     const double moving = u < 1.0 ? 1.0 : 0.0;
     r.q = start();
     r.q(0) += kSwing * (10 * std::pow(u, 3) - 15 * std::pow(u, 4) + 6 * std::pow(u, 5));
-    r.qd(0) = moving * kSwing * (30 * u * u - 60 * std::pow(u, 3) + 30 * std::pow(u, 4)) / kDuration;
-    r.qdd(0) = moving * kSwing * (60 * u - 180 * u * u + 120 * std::pow(u, 3)) /
-               (kDuration * kDuration);
+    r.qd(0) =
+        moving * kSwing * (30 * u * u - 60 * std::pow(u, 3) + 30 * std::pow(u, 4)) / kDuration;
+    r.qdd(0) =
+        moving * kSwing * (60 * u - 180 * u * u + 120 * std::pow(u, 3)) / (kDuration * kDuration);
     return r;
   }
   static V4 start() { return V4(0.0, kPi / 2, 0.05, 0.0); }
@@ -271,8 +274,8 @@ TEST(ContactBackOff, MovesTheContactPointBackAlongTheEstimatedForceByTheDistance
     const auto r = rig->cycle();
     ASSERT_EQ(r.state, LoopState::kRunning) << i;
     ASSERT_EQ(r.reaction, ReactionKind::kReflexBackOff) << i;
-    if (i > move_cycles + kHoldCycles / 2) peak_force_after = std::max(peak_force_after, rig->plant.last_force.norm());
-
+    if (i > move_cycles + kHoldCycles / 2)
+      peak_force_after = std::max(peak_force_after, rig->plant.last_force.norm());
   }
   EXPECT_TRUE(rig->backend.enabled());
   EXPECT_EQ(peak_force_after, 0.0) << "the tool is still in contact after the back-off";
@@ -400,10 +403,9 @@ TEST(ContactBackOff, BadSettingsAreRejected) {
   control::JointController<model::Scara<double>> ctl(model);
   fw::DetectorSupervisor<model::Scara<double>> sup(model);
   ASSERT_TRUE(sup.configure(dc).ok());
-  auto loop = std::make_unique<fw::ControlLoop<hal::SimBackend<WalledScara>,
-                                               control::JointController<model::Scara<double>>,
-                                               16, fw::DetectorSupervisor<model::Scara<double>>>>(
-      backend, ctl, &sup);
+  auto loop = std::make_unique<
+      fw::ControlLoop<hal::SimBackend<WalledScara>, control::JointController<model::Scara<double>>,
+                      16, fw::DetectorSupervisor<model::Scara<double>>>>(backend, ctl, &sup);
   decltype(loop)::element_type::Config lc;
   lc.reaction.kind = ReactionKind::kReflexBackOff;
   EXPECT_EQ(loop->configure(lc, Rig::controller_config()), LoopError::kConfigRejected);

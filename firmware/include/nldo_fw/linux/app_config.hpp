@@ -20,6 +20,7 @@
 //     "loop": {"timeout_us": 2500, "max_stale_cycles": 3,        optional (these defaults)
 //              "enable_mask": 15, "require_homed": true},        optional (all joints, true)
 //     "telemetry": {"path": "telemetry.csv"},  CSV file written by the telemetry thread
+//     "contact": {...},                        optional: the collision detector (below)
 //     "reference": {...},                      optional for sim, REQUIRED for can and omni (below)
 //     "backend": {"sim": {...}}                exactly one key: the backend this binary is built
 //   }                                          for (a can/omni binary rejects a sim section)
@@ -36,6 +37,16 @@
 //                                                      ramp 0 -> 1 over R s (optional, 0: none;
 //                                                      without it qd_ref jumps to a w at t = 0)
 // The sim binary without a "reference" section follows the section 5 pick-and-place (65).
+//
+// Collision detection ("contact", optional; docs/contact.md): the detector on tau_d^ supervises
+// every cycle and each event goes into the summary.
+//   {"contact_nm": [..N], "collision_nm": [..N],       static threshold parts, > 0, collision >=
+//                                                      contact
+//    "velocity_gain": [..N], "model_gain": [..N],      optional (0): N.m s/rad and the fraction of
+//                                                      |tau|, the same for both levels
+//    "debounce_samples": 3, "release_samples": 10, "release_ratio": 0.7,   optional
+//    "reaction": "none" | "stop0" | "stop1" | "reflex_hold",              optional (none)
+//    "stop_time_s": 0.2}                                                  optional, stop1
 //
 // Backend sections. sim: {"substeps": 10, "payload_n": 2.0, "friction": true,
 // "trajectory_s": 10.0, "homed": true}, all optional: the SCARA of section 5 (Table 2 plant,
@@ -76,6 +87,18 @@ struct ReferenceSection {
   double ramp_s = 0.0;                        // sinusoid: amplitude fade-in
 };
 
+enum class ContactReaction : std::uint8_t { kNone, kStop0, kStop1, kReflexHold };
+
+struct ContactSection {
+  bool enabled = false;  // a "contact" section was given
+  std::vector<double> contact_nm, collision_nm, velocity_gain, model_gain;
+  int debounce_samples = 3;
+  int release_samples = 10;
+  double release_ratio = 0.7;
+  ContactReaction reaction = ContactReaction::kNone;
+  double stop_time_s = 0.2;
+};
+
 struct AppConfig {
   std::uint32_t period_us = 1000;
   int rt_priority = 80;
@@ -99,6 +122,7 @@ struct AppConfig {
 
   std::string telemetry_path;
   ReferenceSection reference;
+  ContactSection contact;
   std::string backend;  // the key of the "backend" object
   SimSection sim;       // parsed here when backend == "sim"
   // The backend section as JSON text, for a backend with its own parser (can: the CAN

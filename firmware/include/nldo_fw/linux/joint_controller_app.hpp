@@ -9,6 +9,8 @@
 //   3. mlockall + SCHED_FIFO (realtime.hpp): refused -> exit 3 unless --allow-non-rt;
 //   4. run_cycles (cycle_runner.hpp) on CLOCK_MONOTONIC: it ends with zero torque + disable;
 //   5. the telemetry drained and closed; the summary on stdout, faults on stderr.
+// With a "contact" section the collision detector (DetectorSupervisor) supervises the loop with
+// the configured reaction, and every contact event is listed in the summary.
 // A can or omni main is the same call with its backend and model (main_can.cpp, main_omni.cpp).
 //
 // reference: either a callable reference(k) -> control::Reference (the simulation's
@@ -130,6 +132,57 @@ inline void print_summary(std::FILE* out, const char* backend_name, const Realti
                hal::to_string(s.shutdown_disable));
 }
 
+// The contact part of the summary: the counters, then one line per event (time from the
+// backend clock, cycle, onset/release, level, joint or Cartesian, estimator, isolated link,
+// value and threshold in N.m or N).
+template <class Events>
+void print_contact_summary(std::FILE* out, const Events& events, std::uint64_t not_logged, const ReactionCounters& rc,
+                           const char* reaction) {
+  std::fprintf(out, "contact_reaction %s\n", reaction);
+  std::fprintf(out, "contact_events %" PRIu64 " collision_onsets=%" PRIu64 " reactions=%" PRIu64 " listed=%zu not_listed=%" PRIu64 "\n",
+               static_cast<std::uint64_t>(rc.events), static_cast<std::uint64_t>(rc.collision_onsets),
+               static_cast<std::uint64_t>(rc.reactions(ReactionKind::kStop0) + rc.reactions(ReactionKind::kStop1) +
+                                          rc.reactions(ReactionKind::kReflexHold) + rc.reactions(ReactionKind::kReflexBackOff)),
+               events.size(), not_logged);
+  for (const auto& le : events) {
+    const auto& e = le.event;
+    char where[16];
+    if (e.source == contact::EventSource::kJoint) std::snprintf(where, sizeof where, "joint=%d", static_cast<int>(e.joint));
+    else std::snprintf(where, sizeof where, "cartesian");
+    std::fprintf(out, "contact_event time_us=%" PRIu64 " cycle=%" PRIu64 " %s level=%s %s estimator=%s isolated_link=%d value=%.6g threshold=%.6g\n",
+                 le.time_us, le.cycle, e.kind == contact::EventKind::kOnset ? "onset" : "release", contact::to_string(e.level), where,
+                 contact::to_string(e.estimator), static_cast<int>(e.isolated_link), to_double(e.value), to_double(e.threshold));
+  }
+}
+
+inline ReactionKind reaction_kind(ContactReaction r) {
+  switch (r) {
+    case ContactReaction::kNone: return ReactionKind::kNone;
+    case ContactReaction::kStop0: return ReactionKind::kStop0;
+    case ContactReaction::kStop1: return ReactionKind::kStop1;
+    case ContactReaction::kReflexHold: return ReactionKind::kReflexHold;
+  }
+  return ReactionKind::kNone;
+}
+
+template <int N>
+contact::DetectorConfig<N> detector_config(const ContactSection& c) {
+  contact::DetectorConfig<N> d;
+  for (int i = 0; i < N; ++i) {
+    const auto ui = static_cast<std::size_t>(i);
+    d.level[0].static_part(i) = c.contact_nm[ui];
+    d.level[1].static_part(i) = c.collision_nm[ui];
+    for (int l = 0; l < 2; ++l) {
+      d.level[l].velocity_gain(i) = c.velocity_gain.empty() ? 0.0 : c.velocity_gain[ui];
+      d.level[l].model_gain(i) = c.model_gain.empty() ? 0.0 : c.model_gain[ui];
+    }
+  }
+  d.debounce_samples = c.debounce_samples;
+  d.release_samples = c.release_samples;
+  d.release_ratio = c.release_ratio;
+  return d;
+}
+
 // The backend-specific text of a run (all default to nothing). Each prints whole lines.
 struct NoBackendReport {
   void config_failure(std::FILE*) const {}  // after configure() failed
@@ -154,7 +207,8 @@ template <class Model, class Backend, class ReferenceFn, class Report = NoBacken
 int run_joint_controller(const AppConfig& config, const CliOptions& cli, Backend& backend, const Model& model,
                          ReferenceFn&& reference, const char* backend_name, const Report& report = Report{}) {
   using Controller = control::JointController<Model>;
-  using Loop = ControlLoop<Backend, Controller, kTelemetryCapacity>;
+  using Supervisor = DetectorSupervisor<Model>;  // given to the loop only with a "contact" section
+  using Loop = ControlLoop<Backend, Controller, kTelemetryCapacity, Supervisor>;
   constexpr int N = Controller::kDof;
 
   if (const ConfigStatus s = check_joint_count(config, N); !s.ok) {
@@ -162,8 +216,18 @@ int run_joint_controller(const AppConfig& config, const CliOptions& cli, Backend
     return kExitConfig;
   }
   Controller controller(model);
-  auto loop = std::make_unique<Loop>(backend, controller);  // large (the ring): on the heap, before the loop
+  auto supervisor = std::make_unique<Supervisor>(model);
+  if (config.contact.enabled) {
+    if (const auto e = supervisor->configure(detector_config<N>(config.contact)); !e.ok()) {
+      std::fprintf(stderr, "%s: contact: %s\n", cli.config_path.c_str(), e.detail.c_str());
+      return kExitConfig;
+    }
+  }
+  // large (the ring): on the heap, before the loop
+  auto loop = std::make_unique<Loop>(backend, controller, config.contact.enabled ? supervisor.get() : nullptr);
   typename Loop::Config loop_config;
+  loop_config.reaction.kind = reaction_kind(config.contact.reaction);
+  loop_config.reaction.stop_time_s = config.contact.stop_time_s;
   loop_config.timeout_us = config.timeout_us;
   loop_config.max_stale_cycles = config.max_stale_cycles;
   if (config.enable_mask != 0) loop_config.enable_mask = config.enable_mask;
@@ -235,6 +299,9 @@ int run_joint_controller(const AppConfig& config, const CliOptions& cli, Backend
     for (int i = 0; i < N; ++i) q[i] = to_double(loop->last_sample().q(i));
     print_vector_line(stdout, "last_q", q, N);  // the last sample read (the arm's final position)
   }
+  if (config.contact.enabled)
+    print_contact_summary(stdout, writer.events(), writer.events_not_logged(), loop->reaction_counters(),
+                          to_string(reaction_kind(config.contact.reaction)));
   report.summary(stdout);
   std::fflush(stdout);
   if (stats.faulted) {

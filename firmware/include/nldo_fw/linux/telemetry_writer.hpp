@@ -8,6 +8,9 @@
 // CSV columns: cycle, time_us, sample_counter, state, error, read_status, step_error, held,
 // q0..q{N-1}, qd0.., tau_hat0.., torque0.. (rad or m, rad/s or m/s, N.m or N; %.17g, so a double
 // round-trips exactly).
+//
+// Contact events (the supervisor's event of a record, ControlLoop's TelemetryRecord::event) are
+// also kept in memory, the first kMaxLoggedEvents of them (the rest counted), for the summary.
 #pragma once
 
 #include <atomic>
@@ -17,6 +20,7 @@
 #include <cstdio>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "nldo/core/scalar.hpp"
 #include "nldo_fw/control_loop.hpp"
@@ -26,6 +30,12 @@ namespace nldo::fw::linux_app {
 template <class Ring, class Record, int N>
 class TelemetryWriter {
  public:
+  static constexpr std::size_t kMaxLoggedEvents = 1000;
+  struct LoggedEvent {
+    std::uint64_t cycle = 0;
+    std::uint64_t time_us = 0;
+    decltype(Record::event) event{};
+  };
   explicit TelemetryWriter(Ring& ring) : ring_(ring) {}
   TelemetryWriter(const TelemetryWriter&) = delete;
   TelemetryWriter& operator=(const TelemetryWriter&) = delete;
@@ -59,6 +69,9 @@ class TelemetryWriter {
   }
 
   std::uint64_t rows() const { return rows_.load(std::memory_order_relaxed); }
+  // Read after stop().
+  const std::vector<LoggedEvent>& events() const { return events_; }
+  std::uint64_t events_not_logged() const { return events_not_logged_; }
   std::uint64_t write_errors() const { return write_errors_; }
   const std::string& error() const { return error_; }
 
@@ -78,6 +91,10 @@ class TelemetryWriter {
     while (ring_.pop(r)) {
       write_row(r);
       report_transition(r);
+      if (r.event.present) {
+        if (events_.size() < kMaxLoggedEvents) events_.push_back(LoggedEvent{r.cycle, r.time_us, r.event});
+        else ++events_not_logged_;
+      }
       rows_.store(rows_.load(std::memory_order_relaxed) + 1u, std::memory_order_relaxed);
     }
   }
@@ -120,6 +137,8 @@ class TelemetryWriter {
   std::string error_;
   LoopState last_state_ = LoopState::kBoot;
   bool have_last_ = false;
+  std::vector<LoggedEvent> events_;  // the writer thread's; read after stop()
+  std::uint64_t events_not_logged_ = 0;
 };
 
 }  // namespace nldo::fw::linux_app
