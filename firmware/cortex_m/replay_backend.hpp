@@ -5,9 +5,11 @@
 // Q16.16, so every scalar type sees the same input. Allocation-free, noexcept on the hot path.
 //
 // Clock: one sample per read(), timestamp k * period_us; now_us() is the time of the newest
-// sample (the loop's age check sees a fresh sample every cycle). After the last sample read()
-// returns kTimeout (the sequence has ended; the loop then faults on the sample age, which is
-// what a real drive going silent would cause).
+// sample (the loop's age check sees a fresh sample every cycle). After the last sample each
+// read() returns kTimeout and the clock still advances one period (time passes, no sample
+// comes), so the loop faults on the sample age (kSensorTimeout), as a drive going silent
+// would make it. The cause cannot go away: reset_fault() is refused from then on, and
+// configure() replays the recording from its start.
 #pragma once
 
 #include <cstdint>
@@ -57,6 +59,7 @@ class ReplayBackend {
   hal::HalStatus configure() noexcept {
     counters_ = hal::HalCounters{};
     next_ = 0;
+    now_us_ = 0;
     configured_ = true;
     return hal::HalStatus::kOk;
   }
@@ -69,7 +72,9 @@ class ReplayBackend {
     enabled_ = false;
     return hal::HalStatus::kOk;
   }
-  hal::HalStatus reset_fault() noexcept { return hal::HalStatus::kOk; }
+  hal::HalStatus reset_fault() noexcept {
+    return next_ >= samples_ ? hal::HalStatus::kTimeout : hal::HalStatus::kOk;
+  }
 
   hal::HalStatus read(State& state) noexcept {
     ++counters_.reads;
@@ -77,7 +82,8 @@ class ReplayBackend {
       ++counters_.read_errors;
       return hal::HalStatus::kNotConfigured;
     }
-    if (next_ >= samples_) {  // end of the recording: no new sample
+    if (next_ >= samples_) {  // end of the recording: no new sample, the clock runs on
+      now_us_ += period_us_;
       ++counters_.read_errors;
       ++counters_.lost_samples;
       return hal::HalStatus::kTimeout;

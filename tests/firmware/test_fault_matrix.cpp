@@ -564,6 +564,9 @@ struct Spec {
   // counted, no fault within the window), so that a fix of the gap fails the row here and the
   // row is then moved to the fault it should be.
   std::string gap;
+  // A cause that cannot go away (non-empty: the row's recovery text): reset_fault() is refused
+  // (persists must be set) and no recovery is attempted.
+  std::string no_recovery;
 };
 
 struct Row {
@@ -693,6 +696,11 @@ Row run_row(const Spec<R>& spec) {
     EXPECT_TRUE(rig->actuator_zero());
     rec = "refused while the cause persists (`" +
           std::string(fw::to_string(LoopError::kFaultResetFailed)) + "`); ";
+  }
+  if (!spec.no_recovery.empty()) {
+    EXPECT_TRUE(spec.persists) << "a cause that cannot go away persists";
+    row.recovery = rec + spec.no_recovery;
+    return row;
   }
   if (spec.clear) spec.clear(*rig);
   rig->cycle();  // one cycle with the cause gone
@@ -1155,23 +1163,17 @@ std::vector<Spec<R>> replay_specs() {
     x.fault = "end of the recording (no sample after the " + std::to_string(kWarmUp) + " warm-up cycles)";
     x.make = [] { return std::make_unique<R>(kWarmUp); };
     x.inject = [](R&) { return true; };
-    // replay_backend.hpp says the loop then faults on the sample age; it does not: after the
-    // last sample now_us() stays at that sample's time, so the age never grows. Expected once
-    // fixed: kSensorTimeout within n_timeout cycles, and a recovery rule for a cause that
-    // cannot go away (the recording has ended; configure() replays it from the start).
-    x.window = 20;
-    x.bound_reason = "timeout " + std::to_string(lc.timeout_us) + " us (the " +
-                     std::to_string(n_timeout) + "rd missing sample, by the backend's clock)";
-    x.must_count = {"loop.missing_samples", "loop.held_cycles", "hal.lost_samples"};
-    x.check = [](const Counters& d, int cycles) {
-      EXPECT_EQ(d.count("loop.held_cycles") ? d.at("loop.held_cycles") : 0u,
-                static_cast<std::uint64_t>(cycles))
-          << "every cycle after the end holds the last torque";
-    };
-    x.gap = "the last torque is held indefinitely: `ReplayBackend::now_us()` stays at the last "
-            "sample's time after the recording ends, so the loop's sample age never exceeds the "
-            "timeout (its header says the loop faults on the age); the images stop cycling at the "
-            "recording's end, which hides it there";
+    // After the last sample the backend's clock runs on without a sample: the loop faults on
+    // the sample age. The cause cannot go away (configure() replays the recording from the
+    // start), so reset_fault() stays refused.
+    x.expect = LoopError::kSensorTimeout;
+    x.latch_bound = n_timeout;
+    x.bound_reason = "timeout " + std::to_string(lc.timeout_us) + " us: the " +
+                     std::to_string(n_timeout) + "rd missing sample";
+    x.must_count = {"loop.missing_samples", "hal.lost_samples"};
+    x.persists = true;
+    x.no_recovery = "none by reset_fault(): the recording has ended; configure() replays it from "
+                    "the start";
     s.push_back(x);
   }
   if constexpr (fixed::is_q_v<typename R::Backend::Scalar>) {
