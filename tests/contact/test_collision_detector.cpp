@@ -168,8 +168,8 @@ TYPED_TEST(Detector, CartesianForceLevel) {
   EXPECT_EQ(e.source, contact::EventSource::kCartesian);
   EXPECT_EQ(e.joint, -1);
   EXPECT_EQ(e.estimator, contact::EstimatorId::kMomentumObserver);
-  EXPECT_TRUE(e.has_wrench);
-  EXPECT_EQ(e.wrench, w);
+  EXPECT_TRUE(s.has_wrench);
+  EXPECT_EQ(s.wrench, w);
   // |f| = s sqrt(sum u_i^2), u_i = f_i / s with s = 64 (the power of two above 60: exact). In
   // Q16.16 u_i rounds by 1/2 LSB, u_i^2 by |u_i| + 1/2 LSB, so the sum by sum |u_i| + 3/2 LSB;
   // the sqrt divides that by 2 sqrt(sum) and rounds (1/2 LSB); times s, one more 1/2 LSB.
@@ -313,7 +313,6 @@ TEST(DetectorFixedPoint, RunsAreBitIdentical) {
     EXPECT_EQ(a[i].value.raw(), b[i].value.raw());
     EXPECT_EQ(a[i].threshold.raw(), b[i].threshold.raw());
     EXPECT_EQ(a[i].isolated_link, b[i].isolated_link);
-    for (int k = 0; k < 6; ++k) EXPECT_EQ(a[i].wrench(k).raw(), b[i].wrench(k).raw());
   }
 }
 

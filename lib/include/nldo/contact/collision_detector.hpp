@@ -14,7 +14,8 @@
 // Isolation: forces on link k produce torque only at joints 0..k, so the most distal joint
 // whose estimate exceeds its contact threshold at this sample is the link index reported
 // (-1: none). Every onset and release is an event value (sample, level, joint or Cartesian,
-// estimator, value, threshold, isolated link, the wrench estimate at the sample if given).
+// estimator, value, threshold, isolated link); the step carries the sample's wrench estimate
+// if one was given.
 //
 // The Cartesian value is |f| of the wrench's first three rows, computed as s sqrt(sum u_i^2)
 // with u_i = f_i / s, s the power of two at or above the collision force level (so the scaling
@@ -88,10 +89,8 @@ struct ContactEvent {
   EstimatorId estimator = EstimatorId::kNldo;
   std::int8_t joint = -1;          // the joint of a joint channel, -1 for Cartesian
   std::int8_t isolated_link = -1;  // most distal joint above its contact threshold, -1: none
-  bool has_wrench = false;
   Scalar value{};  // |tau_ext,i| or |f|
   Scalar threshold{};
-  Vec<Scalar, 6> wrench = Vec<Scalar, 6>::Zero();  // the estimate at this sample, if given
 };
 
 template <class Scalar, int N>
@@ -103,6 +102,11 @@ struct DetectorStep {
   bool collision = false;  // any channel active at the collision level
   std::int8_t isolated_link = -1;
   StepError error = StepError::kNone;
+  // The wrench estimate of this sample, if step() was given one: one copy for all the step's
+  // events (they share the sample), which keeps the step small on the stack of a joint
+  // controller.
+  bool has_wrench = false;
+  Vec<Scalar, 6> wrench = Vec<Scalar, 6>::Zero();
 };
 
 struct DetectorCounters {
@@ -194,7 +198,7 @@ class CollisionDetector {
   }
 
   // One sample. wrench (optional) is the wrench estimate [f; n] at this sample: it feeds the
-  // Cartesian channels and is copied into the events. On an error no state changes.
+  // Cartesian channels and is copied into the step. On an error no state changes.
   Step step(std::uint32_t sample, const Vector& tau_ext, const Vector& qd,
             const Vector& tau_applied, const Wrench* wrench = nullptr) {
     using std::abs;
@@ -206,6 +210,10 @@ class CollisionDetector {
       ++counters_.rejected_inputs;
       out.error = StepError::kNonFiniteInput;
       return out;
+    }
+    if (wrench != nullptr) {
+      out.has_wrench = true;
+      out.wrench = *wrench;
     }
     const std::uint32_t events_before = ArithmeticEvents<Scalar>::count();
     Scalar value[kChannels]{};
@@ -279,8 +287,6 @@ class CollisionDetector {
           e.isolated_link = link;
           e.value = value[c];
           e.threshold = threshold[l][c];
-          e.has_wrench = wrench != nullptr;
-          if (wrench != nullptr) e.wrench = *wrench;
         }
       }
     }
