@@ -6,7 +6,8 @@
 #   Threads                host code (NLDO_BUILD_HOST)
 #   libraw1394             optional: the Omni backend (NLDO_HAVE_RAW1394)
 #   CSDP, LAPACK, urdfdom  the design tool; host builds only, not cross builds (no arm64 copy)
-#   GTest, orocos_kdl      the tests (NLDO_BUILD_TESTS); orocos_kdl also the benchmarks
+#   GTest, orocos_kdl      the tests (NLDO_BUILD_TESTS); orocos_kdl also the benchmarks, and
+#                          optional for host builds (the contact study's KDL column)
 #   benchmark              the benchmarks (NLDO_BUILD_BENCHMARKS)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 
@@ -35,6 +36,8 @@ if(NLDO_BUILD_TESTS)
 endif()
 if(NLDO_BUILD_TESTS OR NLDO_BUILD_BENCHMARKS)
   find_package(orocos_kdl REQUIRED)
+elseif(NLDO_BUILD_HOST AND NOT CMAKE_CROSSCOMPILING)
+  find_package(orocos_kdl QUIET)
 endif()
 if(NLDO_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)

@@ -22,11 +22,22 @@
 #include "nldo/model/serial_chain.hpp"
 #include "nldo/observer/disturbance_observer.hpp"
 #include "nldo_hal/sim/rigid_plant.hpp"
+#if NLDO_CONTACT_HAVE_KDL
+#include "nldo_sim/kdl_contact.hpp"
+#endif
 
 namespace nldo::sim::contact_study {
 
 const char* arm_name(Arm a) { return a == Arm::kScara ? "scara" : "puma"; }
-const char* estimator_name(int e) { return e == 0 ? "nldo" : "momentum"; }
+const char* estimator_name(int e) { return e == 0 ? "nldo" : e == 1 ? "momentum" : "kdl"; }
+
+bool kdl_available() {
+#if NLDO_CONTACT_HAVE_KDL
+  return true;
+#else
+  return false;
+#endif
+}
 
 void obstacle_force(const Obstacle& o, const double* x, const double* v, double* f) {
   double r[3], dist2 = 0;
@@ -289,6 +300,11 @@ struct Rig {
   double arming_s;
   double settle_rate = 1.0;  // the compensation observer's slowest rate, y / sigma2
   double y_comp = 1.0;
+  int ne = 2;             // estimators run: 3 with KDL's (kKdl)
+  double kdl_gain = 0;    // KDL's one estimation gain: the momentum observer's K
+#if NLDO_CONTACT_HAVE_KDL
+  sim::KdlContact* kdl = nullptr;  // the nominal chain with its armature
+#endif
   Chain nominal;
   model::ChainJacobian<N, double> jac;
   contact::RecursiveChainMomentumModel<N, double> momentum;
@@ -296,7 +312,7 @@ struct Rig {
 
   Rig(const ArmSpec<N>& a, const StudyOptions& o, const nldo_design::Spec& s, const ContactThresholds* t0,
       const ContactThresholds* t1, double y, double arm_s)
-      : arm(a), opt(o), spec(s), th{t0, t1}, y_det(y), arming_s(arm_s), nominal(a.desc), jac(a.desc),
+      : arm(a), opt(o), spec(s), th{t0, t1, t1}, y_det(y), arming_s(arm_s), nominal(a.desc), jac(a.desc),
         momentum(nominal, a.desc) {
     for (int i = 0; i < N; ++i)
       encoder_step(i) = a.prismatic_step_um[i] ? 1e-6 : 2.0 * kPi / std::pow(2.0, o.encoder_bits);
@@ -418,9 +434,9 @@ struct Rig {
     for (int i = 0; i < N; ++i) mc.y(i, i) = th[1]->momentum_gain(i);
     contact::CollisionDetector<double, N> detector[kEstimators];
     bool configured = comp.configure(oc) == observer::ConfigError::kNone;
-    for (int e = 0; e < kEstimators; ++e) configured = configured && detector[e].configure(detector_config<N>(*th[e], e)).ok();
+    for (int e = 0; e < ne; ++e) configured = configured && detector[e].configure(detector_config<N>(*th[e], e)).ok();
     DebouncedPeak<N> peak[kEstimators];
-    for (int e = 0; e < kEstimators; ++e) peak[e].debounce = th[e]->debounce_samples;
+    for (int e = 0; e < ne; ++e) peak[e].debounce = th[e]->debounce_samples;
     contact::WrenchEstimator<double, 3, N> wrench;
     contact::WrenchConfig wc;
     wc.damping_max = 0.05;
@@ -445,7 +461,7 @@ struct Rig {
     // Detection window after the first contact: 300 ms for an impact (above the slowest
     // latency bound, the SCARA's 125 ms at 3x), the whole push.
     const double window_s = c.impact ? 0.3 : 1e9;
-    double k_first = 0, k_first_mo = 0, k_peak_time[kEstimators] = {0, 0};
+    double k_first = 0, k_first_mo = 0, k_peak_time[kEstimators] = {0, 0, 0};
     bool force_logged = false;
 
     // The contact force at a plant state (every RK4 stage), written to the last-force slot.
@@ -501,7 +517,16 @@ struct Rig {
       tau_comp = comp.estimate(qdm);
       det.update(terms, qdm, u);
       mo.update(momentum, data, qm, qdm, u);
-      const V est[kEstimators] = {det.estimate(qdm), mo.estimate(qdm)};
+      // KDL's estimator on the same (q_m, qd_m, u): started at the first sample from the
+      // measured state (its momentum offset), one JntToExtWrench per sample.
+      V tau_kdl = V::Zero();
+#if NLDO_CONTACT_HAVE_KDL
+      if (ne > kKdl) {
+        if (k == 0 && !kdl->start_estimator(1.0 / T, kdl_gain, qm.data(), qdm.data())) ++rec.kdl_errors;
+        if (kdl->estimator_step(qm.data(), qdm.data(), u.data(), tau_kdl.data()) != 0) ++rec.kdl_errors;
+      }
+#endif
+      const V est[kEstimators] = {det.estimate(qdm), mo.estimate(qdm), tau_kdl};
       // True external torque at the sample (from the state at the sample).
       V tau_ext_true = V::Zero();
       double fmag = 0;
@@ -522,7 +547,7 @@ struct Rig {
       }
       // Detection (armed after the arming time).
       if (t >= arming_s) {
-        for (int e = 0; e < kEstimators; ++e) {
+        for (int e = 0; e < ne; ++e) {
           const V thv = threshold_of<N>(*th[e], qdm, u);
           const V ratio = est[e].cwiseAbs().cwiseQuotient(thv);
           const bool in_window = !c.on || (rec.contact_time_s >= 0 && t <= rec.contact_time_s + window_s);
@@ -564,13 +589,13 @@ struct Rig {
       // Pushes: baseline just before the push, the quasi-static estimate at the end.
       if (c.on && !c.impact) {
         if (t < c.push_start)
-          for (int e = 0; e < kEstimators; ++e) baseline[e] = est[e];
+          for (int e = 0; e < ne; ++e) baseline[e] = est[e];
         if (k == samples - 1 && !force_logged) {
           force_logged = true;
           Mat<double, 3, N> jl;
           double x[3], v[3];
           point_state(nominal, pdata, qm, qdm, c, x, v, &jl);
-          for (int e = 0; e < kEstimators; ++e) {
+          for (int e = 0; e < ne; ++e) {
             contact::WrenchEstimate<double, 3> w;
             const V tau_ext = est[e] - baseline[e];
             if (wrench.estimate(jl, tau_ext, w) != contact::WrenchError::kNone) continue;
@@ -580,7 +605,8 @@ struct Rig {
               err += (w.wrench(r) - ft) * (w.wrench(r) - ft);
               fn += ft * ft;
             }
-            (e == 0 ? rec.force_error_rel : rec.force_error_rel_mo) = std::sqrt(err / fn);
+            (e == 0 ? rec.force_error_rel : e == 1 ? rec.force_error_rel_mo : rec.force_error_rel_kdl) =
+                std::sqrt(err / fn);
             rec.sigma_min = w.sigma_min;
           }
           rec.force_true = c.push_force;
@@ -594,7 +620,7 @@ struct Rig {
     }
     rec.k_excess = k_first;
     rec.k_excess_mo = k_first_mo;
-    for (int e = 0; e < kEstimators; ++e) {
+    for (int e = 0; e < ne; ++e) {
       rec.est[e].peak_ratio = peak[e].peak;
       for (int s = 0; s < 3; ++s) rec.est[e].alarms[s] = peak[e].peak > opt.threshold_scales[s];
       const double kk = e == 0 ? k_first : k_first_mo;
@@ -717,6 +743,28 @@ Result<StudyResult> run_arm(const ArmSpec<N>& arm, const StudyOptions& o) {
     r.disturbance_rate.push_back(cs.disturbance_rate(i));
     r.payload_torque.push_back(cs.payload_torque(i));
   }
+  // KDL's column (PUMA): the nominal chain with its armature as KDL joint inertia, the momentum
+  // observer's thresholds and its gain (KDL takes one gain for every joint: the design's K is
+  // (1 - rho) / T on every joint).
+  int ne = 2;
+  double kdl_gain = tm.value().momentum_gain(0);
+  r.kdl = "absent: this build has no orocos_kdl";
+#if NLDO_CONTACT_HAVE_KDL
+  std::unique_ptr<sim::KdlContact> kdl;
+  if (!o.kdl) {
+    r.kdl = "absent: not requested";
+  } else if (N != 6) {
+    r.kdl = "absent: the study runs KDL on the PUMA only";
+  } else if ((tm.value().momentum_gain.array() - kdl_gain).abs().maxCoeff() != 0.0) {
+    r.kdl = "absent: the momentum observer's gains differ per joint, KDL takes one";
+  } else {
+    kdl = std::make_unique<sim::KdlContact>(arm.desc);
+    ne = 3;
+    r.kdl = "present";
+    r.thresholds[kKdl] = r.thresholds[1];
+  }
+#endif
+  r.estimators = ne;
   const double arming = std::max(tn.value().arming_time_s, tm.value().arming_time_s);
   const int total = o.free_runs + o.contact_runs;
   StudyOptions quiet = o;
@@ -727,6 +775,11 @@ Result<StudyResult> run_arm(const ArmSpec<N>& arm, const StudyOptions& o) {
     const std::uint64_t seed = o.seed * 1000003ull + static_cast<std::uint64_t>(k);
     Rig<N> local(arm, quiet, spec.value(), &tn.value(), &tm.value(), r.y_detection, arming);
     local.y_comp = r.y_compensation;
+    local.ne = ne;
+    local.kdl_gain = kdl_gain;
+#if NLDO_CONTACT_HAVE_KDL
+    local.kdl = kdl.get();
+#endif
     local.settle_rate = r.y_compensation / (spec.value().use_margin ? b.value().sigma2.bound : b.value().sigma2.sampled);
     r.runs.push_back(local.run(with_contact ? k - o.free_runs : k, with_contact, seed));
   }

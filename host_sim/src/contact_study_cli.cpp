@@ -129,7 +129,7 @@ Stats stats(const StudyResult& r) {
     if (!run.stable) ++s.unstable;
     if (!run.contact) {
       ++s.free;
-      for (int e = 0; e < kEstimators; ++e) {
+      for (int e = 0; e < r.estimators; ++e) {
         for (int k = 0; k < 3; ++k) s.false_alarm_runs[e][k] += run.est[e].alarms[k];
         s.onsets_free[e] += run.est[e].onsets[0];
         s.max_free_ratio[e] = std::max(s.max_free_ratio[e], run.est[e].peak_ratio);
@@ -143,12 +143,12 @@ Stats stats(const StudyResult& r) {
       if (run.reaction_time_s >= 0) s.force_200_list.push_back(run.force_200ms_after);
     } else {
       ++s.pushes;
-      for (int e = 0; e < kEstimators; ++e) {
-        const double err = e == 0 ? run.force_error_rel : run.force_error_rel_mo;
+      for (int e = 0; e < r.estimators; ++e) {
+        const double err = e == 0 ? run.force_error_rel : e == 1 ? run.force_error_rel_mo : run.force_error_rel_kdl;
         if (run.sigma_min >= 0.1 && err >= 0) s.force_err[e].push_back(err);
       }
     }
-    for (int e = 0; e < kEstimators; ++e) {
+    for (int e = 0; e < r.estimators; ++e) {
       const EstimatorRun& er = run.est[e];
       if (er.detected) {
         ++s.detected[e];
@@ -196,13 +196,14 @@ bool write_outputs(const CliOptions& c, const std::vector<StudyResult>& results)
     std::string free = "run,payload_kg,friction_scale,model_error,max_velocity_ratio,stable";
     std::string con = "run,kind,link,k_nldo,k_momentum,contact_time_s,reaction_time_s,peak_force_before,"
                       "peak_force_after,force_200ms_after,push_force,sigma_min,force_error_nldo,force_error_momentum,max_velocity_ratio,stable";
-    for (int e = 0; e < kEstimators; ++e) {
+    for (int e = 0; e < r.estimators; ++e) {
       const std::string n = estimator_name(e);
       free += ",peak_ratio_" + n + ",alarm05_" + n + ",alarm1_" + n + ",alarm2_" + n + ",onsets_" + n;
       con += ",peak_ratio_" + n + ",detected_" + n + ",latency_s_" + n + ",bound_s_" + n + ",excess_peak_s_" + n +
              ",isolated_" + n + ",expected_" + n;
     }
     free += "\n";
+    if (r.estimators > kKdl) con += ",force_error_kdl,kdl_errors";
     con += "\n";
     char b[512];
     for (const RunRecord& run : r.runs) {
@@ -210,7 +211,7 @@ bool write_outputs(const CliOptions& c, const std::vector<StudyResult>& results)
         std::snprintf(b, sizeof b, "%d,%.6g,%.6g,%.6g,%.6g,%d", run.index, run.payload_kg, run.friction_scale,
                       run.model_error, run.max_velocity_ratio, run.stable ? 1 : 0);
         free += b;
-        for (int e = 0; e < kEstimators; ++e) {
+        for (int e = 0; e < r.estimators; ++e) {
           std::snprintf(b, sizeof b, ",%.6g,%d,%d,%d,%d", run.est[e].peak_ratio, run.est[e].alarms[0],
                         run.est[e].alarms[1], run.est[e].alarms[2], run.est[e].onsets[0]);
           free += b;
@@ -223,17 +224,21 @@ bool write_outputs(const CliOptions& c, const std::vector<StudyResult>& results)
                       run.force_true, run.sigma_min,
                       run.force_error_rel, run.force_error_rel_mo, run.max_velocity_ratio, run.stable ? 1 : 0);
         con += b;
-        for (int e = 0; e < kEstimators; ++e) {
+        for (int e = 0; e < r.estimators; ++e) {
           std::snprintf(b, sizeof b, ",%.6g,%d,%.6g,%.6g,%.6g,%d,%d", run.est[e].peak_ratio,
                         run.est[e].detected ? 1 : 0, run.est[e].latency_s, run.est[e].latency_bound_s,
                         run.est[e].excess_peak_s, run.est[e].isolated_link + 1, run.est[e].expected_link + 1);
+          con += b;
+        }
+        if (r.estimators > kKdl) {
+          std::snprintf(b, sizeof b, ",%.6g,%d", run.force_error_rel_kdl, run.kdl_errors);
           con += b;
         }
         con += "\n";
       }
     }
     std::string rocs = "estimator,scale,false_alarm_rate,detection_rate\n";
-    for (int e = 0; e < kEstimators; ++e)
+    for (int e = 0; e < r.estimators; ++e)
       for (const RocPoint& p : roc(r, e, roc_scales())) {
         std::snprintf(b, sizeof b, "%s,%.6g,%.6g,%.6g\n", estimator_name(e), p.scale, p.false_alarm_rate,
                       p.detection_rate);
@@ -248,7 +253,11 @@ bool write_outputs(const CliOptions& c, const std::vector<StudyResult>& results)
           "set ylabel 'detection rate (contact runs)'\nset key bottom right\nset xrange [-0.02:1.02]\n"
           "set yrange [-0.02:1.02]\nset datafile separator ','\n"
           "plot '" + arm + "_roc.csv' every ::1 using ($1 eq 'nldo' ? $3 : 1/0):4 with linespoints title 'NLDO', \\\n"
-          "     '' every ::1 using (strcol(1) eq 'momentum' ? $3 : 1/0):4 with linespoints title 'momentum observer'\n";
+          "     '' every ::1 using (strcol(1) eq 'momentum' ? $3 : 1/0):4 with linespoints title 'momentum observer'" +
+          std::string(r.estimators > kKdl ? ", \\\n     '' every ::1 using (strcol(1) eq 'kdl' ? $3 : 1/0):4 with "
+                                            "linespoints title 'KDL ChainExternalWrenchEstimator'"
+                                          : "") +
+          "\n";
   }
   // gnuplot's 'eq' needs strings on both sides: use strcol for both estimators.
   for (std::size_t p = gp.find("($1 eq"); p != std::string::npos; p = gp.find("($1 eq")) gp.replace(p, 6, "(strcol(1) eq");
@@ -286,7 +295,7 @@ bool write_outputs(const CliOptions& c, const std::vector<StudyResult>& results)
     p50_max("peak_force_impact_after_reaction_p50_max", s.peak_after_list);
     p50_max("force_200ms_after_reaction_p50_max", s.force_200_list);
     std::fprintf(f, "      \"estimators\": {\n");
-    for (int e = 0; e < kEstimators; ++e) {
+    for (int e = 0; e < r.estimators; ++e) {
       const ThresholdsSummary& t = r.thresholds[e];
       std::fprintf(f, "        \"%s\": {\n          \"gain\": %.6g, \"rate\": %.6g, \"rho\": %.9g, \"arming_time_s\": %.6g,\n",
                    estimator_name(e), t.gain, t.rate, t.rho, t.arming_time_s);
@@ -325,9 +334,9 @@ bool write_outputs(const CliOptions& c, const std::vector<StudyResult>& results)
       for (std::size_t i = 0; i < pts.size(); ++i)
         std::fprintf(f, "%s[%.6g, %.6g, %.6g]", i ? ", " : "", pts[i].scale, pts[i].false_alarm_rate,
                      pts[i].detection_rate);
-      std::fprintf(f, "]\n        }%s\n", e + 1 < kEstimators ? "," : "");
+      std::fprintf(f, "]\n        }%s\n", e + 1 < r.estimators ? "," : "");
     }
-    std::fprintf(f, "      },\n      \"kdl\": \"absent: the KDL column is not built into this study (docs/contact-study.md)\"\n");
+    std::fprintf(f, "      },\n      \"kdl\": \"%s\"\n", r.kdl.c_str());
     std::fprintf(f, "    }%s\n", a + 1 < results.size() ? "," : "");
   }
   std::fprintf(f, "  ]\n}\n");

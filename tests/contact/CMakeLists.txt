@@ -1,19 +1,14 @@
 # Contact estimation and collision detection (lib/include/nldo/contact/, model/chain_jacobian.hpp).
-include(${PROJECT_SOURCE_DIR}/tests/model/kdl_reference.cmake)
-
-# KDL's Jacobian, forward kinematics and ChainExternalWrenchEstimator behind plain arrays,
-# compiled without EIGEN_NO_MALLOC (KDL allocates); the tests keep it.
-add_library(nldo_kdl_contact_reference STATIC kdl_contact_reference.cpp)
-target_include_directories(nldo_kdl_contact_reference PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
-                           PRIVATE ${PROJECT_SOURCE_DIR}/tests/model)
-target_link_libraries(nldo_kdl_contact_reference PUBLIC nldo_kdl_reference
-                      PRIVATE nldo_warnings nldo_sanitizers)
+# KDL's Jacobian, forward kinematics and ChainExternalWrenchEstimator behind plain arrays:
+# the host library's adapter (host_sim/kdl_contact.cmake), compiled without EIGEN_NO_MALLOC
+# (KDL allocates); the tests keep it.
+include(${PROJECT_SOURCE_DIR}/host_sim/kdl_contact.cmake)
 
 # Against KDL: the Jacobian (and finite differences of forward kinematics), the momentum
 # observer against ChainExternalWrenchEstimator on the same samples.
 nldo_add_gtest(nldo_contact_kdl_tests
   SOURCES test_chain_jacobian.cpp test_momentum_observer.cpp
-  LIBS nldo_kdl_contact_reference)
+  LIBS nldo_kdl_contact)
 # The wrench estimate and the collision detector, in double and Q<F>.
 nldo_add_gtest(nldo_contact_tests SOURCES test_wrench_estimator.cpp test_collision_detector.cpp)
 # 1,000 cycles of the whole contact path under a counting operator new.

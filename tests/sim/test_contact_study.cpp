@@ -2,11 +2,20 @@
 // reduced study asserting the targets that must hold on every run (docs/contact-study.md).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <vector>
 
+#include "nldo/contact/momentum_observer.hpp"
+#include "nldo/contact/momentum_terms.hpp"
+#include "nldo/model/puma560.hpp"
+#include "nldo/model/serial_chain.hpp"
 #include "nldo_sim/contact_study.hpp"
+#if NLDO_CONTACT_HAVE_KDL
+#include "nldo_sim/kdl_contact.hpp"
+#endif
 
 namespace cs = nldo::sim::contact_study;
 
@@ -109,13 +118,21 @@ TEST(ContactStudyReduced, PumaTargetsThatMustHold) {
   ASSERT_TRUE(result) << result.error().message;
   const cs::StudyResult& r = result.value();
   ASSERT_EQ(r.runs.size(), 4u);
+  // KDL's column on the PUMA whenever the build has KDL; its free runs and 3x impacts are held
+  // to the momentum observer's thresholds and bound (the same observer and gain, below).
+  if (cs::kdl_available()) {
+    EXPECT_EQ(r.estimators, 3);
+    EXPECT_EQ(r.kdl, "present");
+  } else {
+    EXPECT_EQ(r.estimators, 2);
+  }
   int impacts = 0, pushes = 0;
   for (const cs::RunRecord& run : r.runs) {
     ASSERT_TRUE(run.stable) << "run " << run.index;
     if (!run.contact) {
       EXPECT_LE(run.max_velocity_ratio, 1.0) << "free motion stays in the design's velocity box";
     }
-    for (int e = 0; e < cs::kEstimators; ++e) {
+    for (int e = 0; e < r.estimators; ++e) {
       const cs::EstimatorRun& er = run.est[e];
       if (!run.contact) {
         EXPECT_LT(er.peak_ratio, 1.0) << cs::estimator_name(e) << " free run " << run.index;
@@ -125,12 +142,15 @@ TEST(ContactStudyReduced, PumaTargetsThatMustHold) {
       const double k = e == 0 ? run.k_excess : run.k_excess_mo;
       if (run.impact && k >= 3.0) {
         EXPECT_TRUE(er.detected) << cs::estimator_name(e) << " impact " << run.index << " k = " << k;
-        if (er.detected) {
+        // The tool's bound is derived for the NLDO and the momentum observer's recursions; KDL's
+        // (a backward-difference Mdot, the one-sample lead) is only measured against it.
+        if (er.detected && e != cs::kKdl) {
           EXPECT_LE(er.latency_s, er.excess_peak_s + er.latency_bound_s + 1e-12)
               << cs::estimator_name(e) << " impact " << run.index;
         }
       }
     }
+    EXPECT_EQ(run.kdl_errors, 0) << "run " << run.index;
     if (run.contact && run.impact) ++impacts;
     if (run.contact && !run.impact) {
       ++pushes;
@@ -138,10 +158,129 @@ TEST(ContactStudyReduced, PumaTargetsThatMustHold) {
       // NLDO on the PUMA); here only that the estimate exists and is finite.
       EXPECT_TRUE(std::isfinite(run.force_error_rel)) << "push " << run.index;
       EXPECT_GE(run.force_error_rel, 0.0) << "push " << run.index;
+      if (r.estimators > cs::kKdl) {
+        EXPECT_TRUE(std::isfinite(run.force_error_rel_kdl)) << "push " << run.index;
+        EXPECT_GE(run.force_error_rel_kdl, 0.0) << "push " << run.index;
+      }
     }
   }
   EXPECT_GT(impacts, 0);
   EXPECT_GT(pushes, 0);
 }
+
+#if NLDO_CONTACT_HAVE_KDL
+using V6 = nldo::Vec<double, 6>;
+using M6 = nldo::SquareMat<double, 6>;
+using Chain6 = nldo::model::SerialChain<6, double>;
+
+// KDL's joint inertia (the KDL::Joint constructor's inertia argument) is the drive armature:
+// ChainDynParam's M must be ours (CRBA with the armature on the diagonal). Both are sums of
+// a few hundred products of O(|M|) terms in double: 1e-12 |M|max is ~5000 ulp of the largest
+// entry. Without the armature the two differ by diag(armature) exactly (the link-side chain).
+TEST(ContactStudyKdl, MassMatrixCarriesTheDriveArmature) {
+  const auto drives = nldo::model::puma560_with_drives_description();
+  const auto link_side = nldo::model::puma560_description();
+  const Chain6 ours(drives);
+  nldo::sim::KdlContact kdl(drives), kdl_link(link_side);
+  Chain6::Data d;
+  double worst = 0.0;
+  for (int s = 0; s < 50; ++s) {
+    V6 q;
+    for (int i = 0; i < 6; ++i) q(i) = std::sin(1.7 * s + 0.9 * i) * 2.5;  // spread over +-2.5 rad
+    M6 m, mk, ml;
+    ours.update_configuration(d, q);
+    ours.mass_matrix(d, m);
+    kdl.mass(q.data(), mk.data());
+    kdl_link.mass(q.data(), ml.data());
+    const double tol = 1e-12 * m.cwiseAbs().maxCoeff();
+    worst = std::max(worst, (m - mk).cwiseAbs().maxCoeff());
+    EXPECT_LE((m - mk).cwiseAbs().maxCoeff(), tol) << "sample " << s;
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 6; ++j)
+        EXPECT_NEAR(mk(i, j) - ml(i, j), i == j ? drives.links[i].armature : 0.0, tol) << i << "," << j;
+  }
+  std::printf("KDL M with armature vs CRBA M^: max |diff| %.2e\n", worst);
+}
+
+// KDL's estimator against the project's momentum observer on the same samples of a moving
+// PUMA with drives (the study's column). Sample k's torque enters KDL's integral before r_k is
+// formed and its Mdot is the backward difference, so the two recursions' difference obeys
+//     d_{k+1} = (1 - TK) d_k + TK [(tau + beta~)_{k+1} - (tau + beta)_k],
+// beta = C^T qd - G (ours), beta~ = Mdot_fd qd - C qd - G (KDL's, from our M: the test above),
+// d_0 = T K |tau_0 + beta~_0|: |d_k| <= (1 - TK)^k d_0 + max_j |(tau + beta~)_{j+1} -
+// (tau + beta)_j| (docs/contact.md). K and T are the study's (the momentum observer's design
+// gain on the PUMA, 22.5 /s; 1 ms).
+TEST(ContactStudyKdl, AgreesWithTheMomentumObserverOnTheDrivesPuma) {
+  const double T = 1e-3, K = 22.5;
+  const auto drives = nldo::model::puma560_with_drives_description();
+  const Chain6 arm(drives);
+  const nldo::contact::ChainMomentumModel<6, double> mm(arm);
+  nldo::contact::MomentumObserver<double, 6> mo;
+  nldo::observer::ObserverConfig<6> c;
+  c.period_s = T;
+  c.y = K * M6::Identity();
+  ASSERT_EQ(mo.configure(c), nldo::contact::MomentumConfigError::kNone);
+  // A smooth motion from rest (every joint a cosine, up to 1 rad/s), the inverse-dynamics torque plus a
+  // constant external torque: the samples the observers see (they need not be a simulation).
+  V6 ext;
+  ext << 5.0, -8.0, 3.0, 0.6, -0.4, 0.2;
+  const int n = 2000;
+  std::vector<V6> q(n), qd(n), tau(n);
+  Chain6::Data d;
+  for (int k = 0; k < n; ++k) {
+    const double t = k * T;
+    V6 qdd, nl;
+    M6 m;
+    for (int i = 0; i < 6; ++i) {
+      const double w = 1.0 + 0.3 * i, a = 0.4;
+      // from rest (both observers start from the momentum at the first sample: zero here)
+      q[k](i) = 0.2 * i - 0.5 + a * (1.0 - std::cos(w * t));
+      qd[k](i) = a * w * std::sin(w * t);
+      qdd(i) = a * w * w * std::cos(w * t);
+    }
+    arm.update_configuration(d, q[k]);
+    arm.mass_matrix(d, m);
+    arm.nonlinear_effects(d, qd[k], nl);
+    tau[k] = m * qdd + nl - ext;  // M qdd + N = tau + tau_ext
+  }
+  nldo::sim::KdlContact kdl(drives);
+  ASSERT_TRUE(kdl.start_estimator(1.0 / T, K, q[0].data(), qd[0].data()));
+  double step_max = 0.0, d0 = 0.0;
+  M6 m_prev;
+  V6 prev_sum = V6::Zero();
+  for (int k = 0; k < n; ++k) {
+    nldo::contact::MomentumTerms<double, 6> t;
+    mm.terms(d, q[k], qd[k], t);
+    V6 nl;
+    arm.update_configuration(d, q[k]);
+    arm.nonlinear_effects(d, qd[k], nl);
+    if (k == 0) m_prev = t.mass;
+    const V6 beta_kdl = (t.mass - m_prev) / T * qd[k] - nl;
+    if (k == 0) d0 = (T * K * (tau[0] + beta_kdl)).cwiseAbs().maxCoeff();
+    if (k > 0) step_max = std::max(step_max, (tau[k] + beta_kdl - prev_sum).cwiseAbs().maxCoeff());
+    prev_sum = tau[k] + t.coriolis_transpose_qd - t.gravity;
+    m_prev = t.mass;
+  }
+  double worst = 0.0, worst_ratio = 0.0, quiet = 0.0;
+  for (int k = 0; k < n; ++k) {
+    ASSERT_EQ(mo.update(mm, d, q[k], qd[k], tau[k]), nldo::StepError::kNone);
+    const V6 r = mo.estimate(qd[k]);
+    V6 rk;
+    ASSERT_EQ(kdl.estimator_step(q[k].data(), qd[k].data(), tau[k].data(), rk.data()), 0);
+    const double diff = (r - rk).cwiseAbs().maxCoeff();
+    // + 1e-9: the models' agreement (the mass test) times |qd| / T, and the rounding of sums
+    const double bound = std::pow(1.0 - T * K, static_cast<double>(k)) * d0 + step_max + 1e-9;
+    worst = std::max(worst, diff);
+    worst_ratio = std::max(worst_ratio, diff / bound);
+    EXPECT_LE(diff, bound) << "sample " << k;
+    if (k >= n - 500) quiet = std::max(quiet, diff);  // 8 time constants in: the quiet segment
+  }
+  // On the quiet segment the first-sample term is gone ((1 - TK)^1500 < 1e-14): the two agree
+  // to the per-sample step term, which the motion keeps small (well below any threshold).
+  EXPECT_LE(quiet, step_max + 1e-9);
+  std::printf("KDL vs momentum observer (PUMA + drives): max %.2e N.m (d_0 %.2e, step %.2e, ratio %.2f), "
+              "last 0.5 s %.2e N.m\n", worst, d0, step_max, worst_ratio, quiet);
+}
+#endif
 
 }  // namespace

@@ -38,9 +38,14 @@ namespace nldo::sim::contact_study {
 enum class Arm : std::uint8_t { kScara, kPuma };
 const char* arm_name(Arm a);
 
-inline constexpr int kEstimators = 2;
-inline constexpr double kExcessWindowS = 0.02;  // an impact's k: its peak over the first 20 ms  // 0: NLDO, 1: momentum observer
+// 0: NLDO, 1: the project's momentum observer, 2: KDL's ChainExternalWrenchEstimator (PUMA,
+// when the study is built with orocos_kdl; StudyResult::estimators says how many ran).
+inline constexpr int kEstimators = 3;
+inline constexpr int kKdl = 2;
+inline constexpr double kExcessWindowS = 0.02;  // an impact's k: its peak over the first 20 ms
 const char* estimator_name(int e);
+// True when this build has the KDL column (orocos_kdl found at configure time).
+bool kdl_available();
 
 // A ball obstacle of radius R about c, a spring-damper along its outward normal n, pushing
 // only: F = n max(0, k d + c_d d'), d = R - |x - c| the penetration. (A ball in front of the
@@ -71,6 +76,7 @@ struct StudyOptions {
   std::string design_dir;       // robots/ and specs/ of the design tool
   long grid_points = 0;         // 0: the spec's (a smaller grid for quick runs)
   double y_compensation = 0;    // 0: the arm's default (SCARA 30, PUMA 23.2)
+  bool kdl = true;               // run KDL's estimator where possible (PUMA, built with KDL)
   std::function<void(double)> progress;
 };
 
@@ -101,6 +107,8 @@ struct RunRecord {
   double force_200ms_after = 0;  // N, 200 ms after the reaction (or the last sample before)
   double force_true = 0, force_error_rel = -1, sigma_min = 0;  // pushes: quasi-static estimate
   double force_error_rel_mo = -1;
+  double force_error_rel_kdl = -1;
+  int kdl_errors = 0;            // samples where KDL's estimator returned an error code
   double max_velocity_ratio = 0;
   bool stable = true;
   EstimatorRun est[kEstimators];
@@ -110,11 +118,15 @@ struct ThresholdsSummary {  // per estimator, as derived (contact level)
   std::vector<double> static_part, velocity_gain, model_gain, collision_static;
   double rate = 0, rho = 0, arming_time_s = 0, latency_bound_3x_s = 0, gain = 0;
 };
+// KDL's column uses the momentum observer's thresholds and gain: it is the same first-order
+// observer (rate K per joint), discretised differently (docs/contact-study.md).
 
 struct StudyResult {
   Arm arm = Arm::kPuma;
   int dof = 0;
   double y_compensation = 0, y_detection = 0;
+  int estimators = 2;    // 3 with the KDL column
+  std::string kdl;       // "present", or why the KDL column is absent
   ThresholdsSummary thresholds[kEstimators];
   std::vector<double> disturbance_rate, payload_torque;  // what the thresholds were derived from
   std::vector<RunRecord> runs;
