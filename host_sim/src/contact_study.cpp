@@ -461,7 +461,8 @@ struct Rig {
     // Detection window after the first contact: 300 ms for an impact (above the slowest
     // latency bound, the SCARA's 125 ms at 3x), the whole push.
     const double window_s = c.impact ? 0.3 : 1e9;
-    double k_first = 0, k_first_mo = 0, k_peak_time[kEstimators] = {0, 0, 0};
+    // per estimator: its k (against its own thresholds) and when the true ratio reached it
+    double k_first[kEstimators] = {0, 0, 0}, k_peak_time[kEstimators] = {0, 0, 0};
     bool force_logged = false;
 
     // The contact force at a plant state (every RK4 stage), written to the last-force slot.
@@ -554,7 +555,7 @@ struct Rig {
           if (in_window) peak[e].add(ratio);
           const V kx = tau_ext_true.cwiseAbs().cwiseQuotient(thv);
           if (rec.contact_time_s >= 0 && t <= rec.contact_time_s + kExcessWindowS) {
-            double& kk = e == 0 ? k_first : k_first_mo;
+            double& kk = k_first[e];
             if (kx.maxCoeff() > kk) {
               kk = kx.maxCoeff();
               k_peak_time[e] = t - rec.contact_time_s;
@@ -618,12 +619,12 @@ struct Rig {
         break;
       }
     }
-    rec.k_excess = k_first;
-    rec.k_excess_mo = k_first_mo;
+    rec.k_excess = k_first[0];
+    rec.k_excess_mo = k_first[1];
     for (int e = 0; e < ne; ++e) {
       rec.est[e].peak_ratio = peak[e].peak;
       for (int s = 0; s < 3; ++s) rec.est[e].alarms[s] = peak[e].peak > opt.threshold_scales[s];
-      const double kk = e == 0 ? k_first : k_first_mo;
+      const double kk = k_first[e];
       rec.est[e].latency_bound_s = kk > 1.0 ? nldo_design::contact_latency_bound(*th[e], kk) : -1;
       rec.est[e].excess_peak_s = k_peak_time[e];
     }

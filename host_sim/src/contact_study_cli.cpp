@@ -24,7 +24,9 @@ std::string cli_usage() {
              "bound, +-model error, encoder quantisation, bounded noise, full speed: false\n"
              "alarms at 0.5x, 1x, 2x the thresholds), then contact runs alternating impacts on\n"
              "a spring-damper plane at speed (reflex hold at the NLDO's collision onset) and\n"
-             "slow pushes at the tool (the quasi-static force estimate). Writes\n"
+             "slow pushes at the tool (the quasi-static force estimate). On the PUMA, KDL's\n"
+             "ChainExternalWrenchEstimator runs as a third column on the same samples (the\n"
+             "momentum observer's gain and thresholds) when built with orocos_kdl. Writes\n"
              "DIR/<arm>_free.csv, <arm>_contact.csv, <arm>_roc.csv, summary.json and\n"
              "(gnuplot) roc.png.\n"
              "\n"
@@ -154,7 +156,7 @@ Stats stats(const StudyResult& r) {
         ++s.detected[e];
         s.isolated_ok[e] += er.isolated_link == er.expected_link;
       }
-      const double k = e == 0 ? run.k_excess : run.k_excess_mo;
+      const double k = e == 0 ? run.k_excess : run.k_excess_mo;  // KDL: the momentum observer's thresholds
       if (run.impact && k >= 3.0) {
         ++s.target_impacts[e];
         if (er.detected) {
