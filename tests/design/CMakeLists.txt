@@ -2,19 +2,21 @@
 if(NOT TARGET nldo_design_lib)
   return()
 endif()
-add_executable(test_design test_design.cpp test_design_sim.cpp test_design_chain.cpp)
-target_link_libraries(test_design PRIVATE nldo_design_lib GTest::gtest GTest::gtest_main)
-target_compile_definitions(test_design PRIVATE
-  NLDO_DESIGN_ROBOTS="${NLDO_DESIGN_ROBOTS}" NLDO_DESIGN_SPECS="${NLDO_DESIGN_SPECS}"
-  NLDO_DESIGN_EXE="$<TARGET_FILE:nldo_design>" NLDO_DESIGN_TEST_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
-add_dependencies(test_design nldo_design)
-gtest_discover_tests(test_design DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS unit)
-# The contact thresholds derived from the design (contact_thresholds.hpp) and the --contact report.
-add_executable(test_contact_thresholds test_contact_thresholds.cpp)
-target_link_libraries(test_contact_thresholds PRIVATE nldo_design_lib GTest::gtest GTest::gtest_main)
-target_compile_definitions(test_contact_thresholds PRIVATE
-  NLDO_DESIGN_ROBOTS="${NLDO_DESIGN_ROBOTS}" NLDO_DESIGN_SPECS="${NLDO_DESIGN_SPECS}")
-gtest_discover_tests(test_contact_thresholds DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120 LABELS unit)
+# The design tool's steps (unit), and what runs its whole pipeline per test (integration): the
+# closed-loop verification by simulation, the URDF import, and the contact thresholds derived
+# from a complete design (contact_thresholds.hpp) with the --contact report.
+function(nldo_design_test name label)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE nldo_design_lib GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    NLDO_DESIGN_ROBOTS="${NLDO_DESIGN_ROBOTS}" NLDO_DESIGN_SPECS="${NLDO_DESIGN_SPECS}"
+    NLDO_DESIGN_EXE="$<TARGET_FILE:nldo_design>" NLDO_DESIGN_TEST_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+  add_dependencies(${name} nldo_design)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS ${label})
+endfunction()
+nldo_design_test(test_design unit test_design.cpp test_design_chain.cpp)
+nldo_design_test(test_design_sim integration test_design_sim.cpp)
+nldo_design_test(test_contact_thresholds integration test_contact_thresholds.cpp)
 
 # Generated-header test: run the tool at build time, compile a firmware-style consumer.
 set(gen ${CMAKE_CURRENT_BINARY_DIR}/generated/scara_observer_design.hpp)
