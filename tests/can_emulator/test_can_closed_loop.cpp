@@ -78,11 +78,14 @@ struct CanRig {
     return ee == fw::LoopError::kNone;
   }
   // The whole manoeuvre, the drives polled after every cycle (RPDOs + SYNC of its write()).
-  RunResult run() {
-    return run_maneuver(*loop, [&] {
-      emu->poll(time.now_us, coupling);
-      time.now_us += 1000;
-    });
+  RunResult run(double until_s = kDurationS) {
+    return run_maneuver(
+        *loop,
+        [&] {
+          emu->poll(time.now_us, coupling);
+          time.now_us += 1000;
+        },
+        until_s);
   }
 
   hal::can::CanMasterConfig machine;
@@ -207,6 +210,39 @@ TEST(CanClosedLoop, ScaraPickAndPlaceOverCanFdMatchesTheInProcessSimulation) {
     EXPECT_NEAR(can.rms(i), ref.rms(i), tol) << "joint " << i + 1;
     std::printf("  joint %d |RMS_can - RMS_delayed| = %.3e (tolerance %.3e)\n", i + 1, std::fabs(can.rms(i) - ref.rms(i)), tol);
   }
+}
+
+// The master's sample counter is modular (32 bit, 49.7 days at 1 kHz) and the loop compares it
+// for equality only: the same closed loop started 150 samples before its wrap runs bit for bit
+// as the one started at 0.
+TEST(CanClosedLoop, SampleCounterWrapChangesNothing) {
+  constexpr double kY = 40.0;
+  constexpr double kUntilS = 0.5;  // 501 cycles: the wrap at cycle 151
+  CanRig from_zero(scara_fd_machine());
+  hal::can::CanMasterConfig near_wrap_machine = scara_fd_machine();
+  near_wrap_machine.first_sample_counter = 0xFFFFFFFFu - 150u;
+  CanRig near_wrap(near_wrap_machine);
+  ASSERT_TRUE(from_zero.start(kY));
+  ASSERT_TRUE(near_wrap.start(kY));
+  const RunResult a = from_zero.run(kUntilS);
+  const RunResult b = near_wrap.run(kUntilS);
+  ASSERT_TRUE(a.ok) << a.message;
+  ASSERT_TRUE(b.ok) << b.message;
+  EXPECT_EQ(a.cycles, 501);
+  EXPECT_EQ(b.cycles, a.cycles);
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_EQ(b.rms(i), a.rms(i)) << "joint " << i + 1;  // bit for bit
+    EXPECT_EQ(b.max_abs_u(i), a.max_abs_u(i)) << "joint " << i + 1;
+  }
+  EXPECT_EQ(b.loop.stale_samples, 0u);
+  EXPECT_EQ(b.loop.held_cycles, 0u);
+  EXPECT_EQ(b.loop.faults, 0u);
+  // The counter did wrap: the run started at 2^32 - 151 ends that far (mod 2^32) from the run
+  // started at 0, and below it.
+  const std::uint32_t last_a = from_zero.loop->last_sample().sample_counter;
+  const std::uint32_t last_b = near_wrap.loop->last_sample().sample_counter;
+  EXPECT_EQ(static_cast<std::uint32_t>(last_b - near_wrap_machine.first_sample_counter), last_a);
+  EXPECT_LT(last_b, last_a);
 }
 
 // The timing of CiA 402 CST (above) costs one period of delay. The study's Y = 95.8 I is

@@ -193,6 +193,9 @@ struct CanMasterConfig {
   double max_bus_load = 1.0;   // configure() refuses a worst-case cycle above this fraction of the period
   bool reset_communication = true;  // NMT reset communication at configure() (else: expect pre-operational)
   ErrorPassivePolicy on_error_passive = ErrorPassivePolicy::kFault;
+  // The sample counter before the first sample (JointState::sample_counter counts from here,
+  // modulo 2^32: the loop compares it for equality only). Tests start it just before its wrap.
+  std::uint32_t first_sample_counter = 0;
 };
 
 // ---- validation -----------------------------------------------------------------------------------

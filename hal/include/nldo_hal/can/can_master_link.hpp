@@ -116,7 +116,7 @@ class CanMasterLink {
     fault = CanFault::kNone;
     counters = HalCounters{};
     can = CanCounters{};
-    sample_counter = 0;
+    sample_counter = config.first_sample_counter;
     clear_tx_failures();
   }
 
