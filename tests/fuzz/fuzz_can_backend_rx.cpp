@@ -26,6 +26,8 @@
 #include "nldo_hal/can/can_error_frame.hpp"
 #include "nldo_sim/can/pumped_transport.hpp"
 
+#include "fuzz_reader.hpp"
+
 namespace nldo::hal::can {
 namespace {
 
@@ -164,17 +166,7 @@ void RigPump::operator()(std::uint32_t elapsed_us) noexcept {
   rig->pump();
 }
 
-struct Reader {
-  const std::uint8_t* p;
-  std::size_t n;
-  bool empty() const { return n == 0; }
-  std::uint8_t u8() {
-    if (n == 0) return 0;
-    --n;
-    return *p++;
-  }
-  std::uint16_t u16() { return static_cast<std::uint16_t>(u8() | (u8() << 8)); }
-};
+using nldo::fuzz::Reader;
 
 void check_fault_counted(const Backend& b) {
   if (b.fault() == CanFault::kNone) return;

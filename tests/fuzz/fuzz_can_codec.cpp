@@ -21,6 +21,8 @@
 #include "nldo_hal/can/cia402_setup.hpp"
 #include "nldo_hal/can/drive_scaling.hpp"
 
+#include "fuzz_reader.hpp"
+
 namespace nldo::hal::can {
 namespace {
 
@@ -30,20 +32,7 @@ namespace {
   __builtin_trap();
 }
 
-struct Reader {
-  const std::uint8_t* p;
-  std::size_t n;
-  bool empty() const { return n == 0; }
-  std::uint8_t u8() {
-    if (n == 0) return 0;
-    --n;
-    return *p++;
-  }
-  std::uint16_t u16() { return static_cast<std::uint16_t>(u8() | (u8() << 8)); }
-  std::uint32_t u32() {
-    return static_cast<std::uint32_t>(u16()) | (static_cast<std::uint32_t>(u16()) << 16);
-  }
-};
+using nldo::fuzz::Reader;
 
 CanFrame read_frame(Reader& in) {
   CanFrame f;

@@ -36,6 +36,8 @@
 #include "nldo/observer/special_cases.hpp"
 #include "nldo_fw/control_loop.hpp"
 
+#include "fuzz_reader.hpp"
+
 namespace {
 
 using nldo::fw::LoopCounters;
@@ -54,37 +56,7 @@ int g_op = -1;
   __builtin_trap();
 }
 
-struct Reader {
-  const std::uint8_t* p;
-  std::size_t n;
-  bool empty() const { return n == 0; }
-  std::uint8_t u8() {
-    if (n == 0) return 0;
-    --n;
-    return *p++;
-  }
-  std::uint32_t u32() {
-    std::uint32_t v = 0;
-    for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(u8()) << (8 * i);
-    return v;
-  }
-  // Mostly a moderate number (int16 / 512), sometimes raw double bits or a non-finite one.
-  double value() {
-    const std::uint8_t k = u8();
-    if (k == 0xFE) return std::nan("");
-    if (k == 0xFD) return HUGE_VAL;
-    if (k == 0xFC) return -HUGE_VAL;
-    if (k == 0xFF) {
-      std::uint64_t bits = 0;
-      for (int i = 0; i < 8; ++i) bits |= static_cast<std::uint64_t>(u8()) << (8 * i);
-      double d;
-      std::memcpy(&d, &bits, sizeof d);
-      return d;
-    }
-    const std::int16_t s = static_cast<std::int16_t>(k | (u8() << 8));
-    return s / 512.0;
-  }
-};
+using nldo::fuzz::Reader;
 
 constexpr int kDof = 4;
 

@@ -19,6 +19,8 @@
 #include "nldo/model/scara.hpp"
 #include "nldo/observer/special_cases.hpp"
 
+#include "fuzz_reader.hpp"
+
 namespace {
 
 [[noreturn]] void violated(const char* scalar, const char* what, int joint, double v) {
@@ -28,33 +30,7 @@ namespace {
   __builtin_trap();
 }
 
-struct Reader {
-  const std::uint8_t* p;
-  std::size_t n;
-  bool empty() const { return n == 0; }
-  std::uint8_t u8() {
-    if (n == 0) return 0;
-    --n;
-    return *p++;
-  }
-  // One input value: mostly a moderate number (int16 / 512), sometimes raw double bits or a
-  // non-finite one.
-  double value() {
-    const std::uint8_t k = u8();
-    if (k == 0xFE) return std::nan("");
-    if (k == 0xFD) return HUGE_VAL;
-    if (k == 0xFC) return -HUGE_VAL;
-    if (k == 0xFF) {
-      std::uint64_t bits = 0;
-      for (int i = 0; i < 8; ++i) bits |= static_cast<std::uint64_t>(u8()) << (8 * i);
-      double d;
-      std::memcpy(&d, &bits, sizeof d);
-      return d;
-    }
-    const std::int16_t s = static_cast<std::int16_t>(k | (u8() << 8));
-    return s / 512.0;
-  }
-};
+using nldo::fuzz::Reader;
 
 constexpr double kTorqueLimit = 20.0;  // N.m (N on the quill), every joint
 

@@ -21,6 +21,8 @@
 #include "nldo_hal/omni/omni_backend.hpp"
 #include "nldo_hal/omni/omni_protocol.hpp"
 
+#include "fuzz_reader.hpp"
+
 namespace nldo::hal::omni {
 namespace {
 
@@ -134,17 +136,7 @@ struct ScriptTransport {
   }
 };
 
-struct Reader {
-  const std::uint8_t* p;
-  std::size_t n;
-  bool empty() const { return n == 0; }
-  std::uint8_t u8() {
-    if (n == 0) return 0;
-    --n;
-    return *p++;
-  }
-  std::uint16_t u16() { return static_cast<std::uint16_t>(u8() | (u8() << 8)); }
-};
+using nldo::fuzz::Reader;
 
 template <int N>
 void run(Reader in, std::uint8_t head) {
