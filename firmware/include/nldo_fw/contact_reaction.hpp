@@ -381,9 +381,7 @@ class DetectorSupervisor {
     for (int k = 0; k < step.event_count; ++k) {
       const auto& e = step.events[k];
       if (e.kind == contact::EventKind::kOnset && e.level == contact::ContactLevel::kCollision) {
-        if (chosen < 0 || step.events[chosen].level != contact::ContactLevel::kCollision ||
-            step.events[chosen].kind != contact::EventKind::kOnset)
-          chosen = k;
+        if (chosen < 0) chosen = k;
         v.collision_onset = true;
       }
     }
