@@ -38,15 +38,7 @@ using Bus = hal::can::LoopbackBus<1024, 4>;
 using Endpoint = Bus::Endpoint;
 using Emu = sim::can::DriveEmulator<4, Endpoint>;
 
-struct Pump {
-  sim::can::SimTime* time;
-  Emu* emu;
-  Coupling* coupling;
-  void operator()(std::uint32_t elapsed_us) noexcept {
-    time->now_us += elapsed_us;
-    emu->poll(time->now_us, *coupling);
-  }
-};
+using Pump = sim::can::EmulatorPump<Emu, Coupling>;
 using Transport = sim::can::PumpedTransport<Endpoint, Pump>;
 using Backend = hal::can::CanBackend<4, double, Transport, sim::can::SimClock>;
 using CanLoop = fw::ControlLoop<Backend, Ctl, 16>;

@@ -51,15 +51,7 @@ struct PushedPlant {
 };
 using PushedCoupling = sim::can::PlantCoupling<PushedPlant>;
 
-struct Pump {
-  sim::can::SimTime* time;
-  Emu* emu;
-  PushedCoupling* coupling;
-  void operator()(std::uint32_t elapsed_us) noexcept {
-    time->now_us += elapsed_us;
-    emu->poll(time->now_us, *coupling);
-  }
-};
+using Pump = sim::can::EmulatorPump<Emu, PushedCoupling>;
 using Transport = sim::can::PumpedTransport<Endpoint, Pump>;
 using Backend = hal::can::CanBackend<4, double, Transport, sim::can::SimClock>;
 using Sup = fw::DetectorSupervisor<model::Scara<double>>;

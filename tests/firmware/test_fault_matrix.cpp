@@ -224,15 +224,7 @@ namespace cr = can_rig;
 using CanBus = hal::can::LoopbackBus<1024, 4>;
 using CanEndpoint = CanBus::Endpoint;
 using Emu = sim::can::DriveEmulator<4, CanEndpoint>;
-struct CanPump {
-  sim::can::SimTime* time;
-  Emu* emu;
-  cr::Coupling* coupling;
-  void operator()(std::uint32_t elapsed_us) noexcept {
-    time->now_us += elapsed_us;
-    emu->poll(time->now_us, *coupling);
-  }
-};
+using CanPump = sim::can::EmulatorPump<Emu, cr::Coupling>;
 using CanTransport = sim::can::PumpedTransport<CanEndpoint, CanPump>;
 using CanMaster = hal::can::CanBackend<4, double, CanTransport, sim::can::SimClock>;
 

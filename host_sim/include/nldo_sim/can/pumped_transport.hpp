@@ -31,6 +31,19 @@ struct SimClock {
   std::uint64_t now_us() const noexcept { return time->now_us; }
 };
 
+// The pump of an in-process rig: simulated time advances by what the master waits, and the
+// emulated drives (DriveEmulator) answer at the new time through the plant coupling.
+template <class Emulator, class Coupling>
+struct EmulatorPump {
+  SimTime* time;
+  Emulator* emu;
+  Coupling* coupling;
+  void operator()(std::uint32_t elapsed_us) noexcept {
+    time->now_us += elapsed_us;
+    emu->poll(time->now_us, *coupling);
+  }
+};
+
 enum class PumpOnSend : bool { kNo = false, kYes = true };
 
 template <class Endpoint, class Pump>
