@@ -209,6 +209,9 @@ struct Design {
   MatrixXd sl_p2;                   // 1 x 1, or 2 x 2 with the delay (P = P2 (x) X)
   int sl_lmi_solves = 0;
   double rate_sampled_lmi = 0;      // -ln(sl_rho) / dt (negative: no guarantee)
+  // A full-matrix certificate (sampled_matrix_certificate; the contact detection design): P with
+  // ||A(q_s)||_P <= sl_rho at the sampled q_s. Empty: P = P2 (x) X as above.
+  MatrixXd sl_p;
 };
 
 // Closed-loop simulation of the designed observer (verify.cpp): the plant is the model itself
@@ -285,6 +288,25 @@ void sampled_data_check(const std::vector<std::unique_ptr<DynModel>>& models, co
 void sampled_rate_certificate(const Spec& spec, const Bounds& b, Design& d);
 // Method::kSampledMaxRate: Y = y I with the largest certified sampled rate (y <= nu if given).
 Result<double> sampled_max_rate_gain(const Spec& spec, const Bounds& b, int n, int* lmi_solves);
+// eig(A M^-1) for symmetric A and M > 0 (real), ascending; empty if M is not positive definite.
+VectorXd generalized_eigenvalues(const MatrixXd& a, const MatrixXd& m);
+// A common P > 0 with A_s' P A_s <= rho^2 P for the matrices `all` (e.g. I - dt Y M^-1(q_s)):
+// CSDP on `vertices` with bisection on rho (to tol), then the best-conditioned P at rho relaxed
+// towards 1 where that lowers c / (1 - rho) (c = sqrt(cond P), the thresholds' tracking
+// factor), then every matrix of `all` checked with that P; while some exceed it (and rounds
+// remain) the worst 8 join the vertices and it is solved again. rho is what P gives over `all`.
+struct MatrixCertificate {
+  double rho_least = 1e300;    // least rho of the bisection on the final vertices
+  double spectral_lower = 0;   // max spectral radius over the vertices: no P gives less
+  double rho = 1e300;          // max over `all` of ||A_s||_P for the returned P
+  double rho_all = 1e300;      // the same before the last cut round's decision (diagnostic)
+  double coupling = 0;         // sqrt(cond P)
+  double relax = 0;            // the LMI's rho = rho_least + relax (1 - rho_least)
+  MatrixXd p;                  // lambda_min(P) = 1
+  int vertices = 0, cut_rounds = 0, solves = 0;
+};
+MatrixCertificate sampled_matrix_certificate(const std::vector<MatrixXd>& vertices, const std::vector<MatrixXd>& all,
+                                             double tol, int cut_rounds);
 Result<FixedPoint> fixed_point_analysis(const Robot& robot, const Spec& spec, const Bounds& b, const Design& d);
 
 std::string report_text(const Robot& r, const Spec& s, const Bounds& b, const Design& d, const FixedPoint& f);

@@ -165,6 +165,63 @@ Contraction contraction_for(double mu_min, double mu_max, double dt, bool delaye
   return least_rho({vertex(mu_min, dt, delayed), vertex(mu_max, dt, delayed)}, tol);
 }
 
+// CSDP: min s s.t. [[rho^2 P, A_i' P], [P A_i, P]] >= 0 for every vertex, I <= P <= s I: the
+// best-conditioned P that certifies rho (strictly feasible for rho above the least one).
+// Variables: the upper triangle of P, then s.
+bool p_min_condition(const std::vector<MatrixXd>& a, double rho, MatrixXd& p_out) {
+  const int m = static_cast<int>(a.front().rows());
+  std::vector<std::pair<int, int>> var;
+  for (int j = 0; j < m; ++j)
+    for (int i = 0; i <= j; ++i) var.push_back({i, j});
+  Lmi lmi;
+  lmi.nvars = static_cast<int>(var.size()) + 1;
+  const int s_var = lmi.nvars;
+  lmi.c = VectorXd::Zero(lmi.nvars);
+  lmi.c(s_var - 1) = 1.0;
+  auto add_dense = [&lmi](int block, int v, const MatrixXd& f) {
+    for (int j = 0; j < f.cols(); ++j)
+      for (int i = 0; i <= j; ++i)
+        if (f(i, j) != 0.0) lmi.add(block, v, i, j, f(i, j));
+  };
+  std::vector<int> blocks;
+  for (size_t k = 0; k < a.size(); ++k) blocks.push_back(lmi.add_block(2 * m));
+  const int lower = lmi.add_block(m);  // P - I
+  const int upper = lmi.add_block(m);  // s I - P
+  for (int i = 0; i < m; ++i) {
+    lmi.add(lower, 0, i, i, -1.0);
+    lmi.add(upper, s_var, i, i, 1.0);
+  }
+  for (size_t v = 0; v < var.size(); ++v) {
+    MatrixXd e = MatrixXd::Zero(m, m);
+    e(var[v].first, var[v].second) = 1.0;
+    e(var[v].second, var[v].first) = 1.0;
+    const int id = static_cast<int>(v) + 1;
+    for (size_t k = 0; k < a.size(); ++k) {
+      MatrixXd f = MatrixXd::Zero(2 * m, 2 * m);
+      f.topLeftCorner(m, m) = rho * rho * e;
+      f.topRightCorner(m, m) = a[k].transpose() * e;
+      f.bottomLeftCorner(m, m) = e * a[k];
+      f.bottomRightCorner(m, m) = e;
+      add_dense(blocks[k], id, f);
+    }
+    add_dense(lower, id, e);
+    add_dense(upper, id, -e);
+  }
+  const Result<LmiSolution> solved = solve_lmi(lmi);
+  if (!solved) return false;
+  p_out.resize(m, m);
+  for (size_t v = 0; v < var.size(); ++v) {
+    p_out(var[v].first, var[v].second) = solved.value().x(static_cast<int>(v));
+    p_out(var[v].second, var[v].first) = solved.value().x(static_cast<int>(v));
+  }
+  return true;
+}
+
+double condition_coupling(const MatrixXd& p) {
+  const VectorXd e = linalg::symmetric_eigenvalues(p);
+  return e(0) > 0.0 ? std::sqrt(e(e.size() - 1) / e(0)) : 1e300;
+}
+
 }  // namespace
 
 void sampled_rate_certificate(const Spec& spec, const Bounds& b, Design& d) {
@@ -242,6 +299,73 @@ Result<double> sampled_max_rate_gain(const Spec& spec, const Bounds& b, int n, i
     return ToolError{os.str()};
   }
   return y;
+}
+
+
+VectorXd generalized_eigenvalues(const MatrixXd& a, const MatrixXd& m) {
+  const MatrixXd r = cholesky_upper(m);
+  if (r.size() == 0) return VectorXd();
+  const MatrixXd ri = linalg::inverse(r);
+  const MatrixXd s = ri.transpose() * a * ri;
+  return linalg::symmetric_eigenvalues(0.5 * (s + s.transpose()));
+}
+
+MatrixCertificate sampled_matrix_certificate(const std::vector<MatrixXd>& vertices, const std::vector<MatrixXd>& all,
+                                             double tol, int cut_rounds) {
+  MatrixCertificate out;
+  std::vector<MatrixXd> v = vertices;
+  for (int round = 0;; ++round) {
+    const Contraction least = least_rho(v, tol);
+    out.solves += least.solves;
+    out.rho_least = least.rho;
+    out.spectral_lower = least.spectral_lower;
+    out.vertices = static_cast<int>(v.size());
+    out.cut_rounds = round;
+    if (!(least.rho < 1.0)) {
+      out.rho = least.rho;
+      out.p = least.p;
+      out.coupling = condition_coupling(least.p);
+      return out;
+    }
+    // Candidates: the least rho's P, and the best-conditioned P at rho relaxed towards 1; kept:
+    // the least c / (1 - rho), the factor of the thresholds' tracking part.
+    out.rho = least.rho;
+    out.p = least.p;
+    out.coupling = condition_coupling(least.p);
+    out.relax = 0;
+    double score = out.coupling / (1.0 - out.rho);
+    for (double f : {0.02, 0.05, 0.1, 0.2, 0.35, 0.5}) {
+      MatrixXd p;
+      ++out.solves;
+      if (!p_min_condition(v, least.rho + f * (1.0 - least.rho), p)) continue;
+      const double r = p_norm(p, v), cc = condition_coupling(p);
+      if (r < 1.0 && cc / (1.0 - r) < score) {
+        score = cc / (1.0 - r);
+        out.rho = r;
+        out.p = p;
+        out.coupling = cc;
+        out.relax = f;
+      }
+    }
+    out.p /= linalg::symmetric_eigenvalues(out.p)(0);  // lambda_min(P) = 1
+    // The contraction P gives over every sample, not only the LMI's vertices; the worst
+    // samples join the vertices for another round while they exceed it.
+    std::vector<std::pair<double, int>> worst;
+    const MatrixXd r = cholesky_upper(out.p), ri = linalg::inverse(r);
+    double over_all = out.rho;
+    for (int k = 0; k < static_cast<int>(all.size()); ++k) {
+      const double nk = linalg::spectral_norm(r * all[k] * ri);
+      over_all = std::max(over_all, nk);
+      if (nk > out.rho * (1.0 + 1e-9)) worst.push_back({nk, k});
+    }
+    out.rho_all = over_all;
+    if (worst.empty() || round >= cut_rounds) {
+      out.rho = over_all;
+      return out;
+    }
+    std::sort(worst.begin(), worst.end(), [](const auto& x, const auto& y) { return x.first > y.first; });
+    for (size_t k = 0; k < std::min<size_t>(8, worst.size()); ++k) v.push_back(all[worst[k].second]);
+  }
 }
 
 }  // namespace nldo_design
