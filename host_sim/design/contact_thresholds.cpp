@@ -33,19 +33,57 @@ json to_json(const VectorXd& v) {
   return a;
 }
 
+// The k-th q sample of the box: its corners first (k < 2^n), then uniform points from `rng`.
+void box_sample(const Spec& s, int n, int k, std::mt19937_64& rng, VectorXd& q) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int i = 0; i < n; ++i) {
+    const double lo = s.q_min(i), hi = s.q_max(i);
+    q(i) = k < (1 << std::min(n, 12)) ? ((k >> i) & 1 ? hi : lo) : lo + (hi - lo) * u(rng);
+  }
+}
+
+// max_i static_i / (friction_i + payload_i): the criterion of the detection gains (the
+// largest static part if a joint has no floor).
+double static_objective(const ContactThresholds& t) {
+  const VectorXd floor = t.friction + t.payload;
+  if (!(floor.minCoeff() > 0.0)) return t.level[0].static_part.maxCoeff();
+  return t.level[0].static_part.cwiseQuotient(floor).maxCoeff();
+}
+
+// G = max over `samples` box samples of sum_j |A^j (I - A)| entrywise, A = I - T Y M^-1(q),
+// with the tail bound c rho^J ||I - A|| / (1 - rho) added to every entry (see the NLDO noise).
+MatrixXd filtered_l1_gain(const DynModel& m, const Spec& s, const MatrixXd& y, double c, double rho, int samples) {
+  const int n = m.dof();
+  std::mt19937_64 rng(0x6c315f6e6f697365ull);
+  VectorXd q(n);
+  MatrixXd mass(n, n), g = MatrixXd::Zero(n, n);
+  const MatrixXd identity = MatrixXd::Identity(n, n);
+  for (int k = 0; k < samples; ++k) {
+    box_sample(s, n, k, rng, q);
+    m.mass(q, mass);
+    const MatrixXd step = s.period_s * y * linalg::inverse(mass);  // I - A
+    const MatrixXd a = identity - step;
+    const double step_norm = linalg::spectral_norm(step);
+    MatrixXd term = step, sum = MatrixXd::Zero(n, n);
+    double tail = c * step_norm / (1.0 - rho);
+    for (int j = 0; j < 1000000 && tail > 1e-9 * std::max(1.0, sum.maxCoeff()); ++j) {
+      sum += term.cwiseAbs();
+      term = a * term;
+      tail *= rho;
+    }
+    g = g.cwiseMax((sum.array() + tail).matrix());
+  }
+  return g;
+}
+
 // max over sampled q of |(M^(q) delta)_i| per joint, +10 % for the points between samples.
 VectorXd mass_times_delta_max(const DynModel& m, const Spec& s, const VectorXd& delta, int samples) {
   const int n = m.dof();
   std::mt19937_64 rng(0x6d6173735f6d6178ull);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
   VectorXd best = VectorXd::Zero(n), q(n);
   MatrixXd mass(n, n);
   for (int k = 0; k < samples; ++k) {
-    for (int i = 0; i < n; ++i) {
-      const double lo = s.q_min(i), hi = s.q_max(i);
-      // corners first (k < 2^n), then uniform points
-      q(i) = k < (1 << std::min(n, 12)) ? ((k >> i) & 1 ? hi : lo) : lo + (hi - lo) * u(rng);
-    }
+    box_sample(s, n, k, rng, q);
     m.mass(q, mass);
     for (int i = 0; i < n; ++i) best(i) = std::max(best(i), mass.row(i).cwiseAbs().dot(delta));
   }
@@ -105,27 +143,38 @@ Result<ContactThresholds> derive_contact_thresholds(const std::vector<std::uniqu
     if (spec.actuation_delay_periods != 0)
       return ToolError{"contact: the thresholds use P = X (no actuation delay); the delayed loop's P2 (x) X is not handled"};
     t.rho = d.sl_rho;
-    const VectorXd ex = linalg::symmetric_eigenvalues(d.x);
+    const bool full = d.sl_p.rows() == n;  // a full-matrix certificate, else P = X
+    const VectorXd ex = linalg::symmetric_eigenvalues(full ? d.sl_p : d.x);
     t.coupling = std::sqrt(ex(n - 1) / ex(0));
     t.tracking = VectorXd::Constant(n, t.coupling * c.disturbance_rate.norm() * T / (1.0 - t.rho));
     t.reversal = VectorXd::Constant(n, t.coupling * 2.0 * scale * c.coulomb.norm());
-    // Low-pass gain of the filtered copy: the l1 norm of a scalar mode's response,
-    // dt mu / (1 - |1 - dt mu|): 1 for a monotone mode, dt mu / (2 - dt mu) for a ringing one.
-    double lowpass = 1.0;
-    for (double mu : {d.sl_mu_min, d.sl_mu_max}) {
-      const double a = T * mu;
-      if (a > 1.0) lowpass = std::max(lowpass, a / (2.0 - a));
+    const VectorXd y_delta = d.y.cwiseAbs() * t.velocity_noise;  // max |(Y delta)_i| over |delta_j| <= bound
+    if (!full) {
+      // Low-pass gain of the filtered copy: the l1 norm of a scalar mode's response,
+      // dt mu / (1 - |1 - dt mu|): 1 for a monotone mode, dt mu / (2 - dt mu) for a ringing one.
+      double lowpass = 1.0;
+      for (double mu : {d.sl_mu_min, d.sl_mu_max}) {
+        const double a = T * mu;
+        if (a > 1.0) lowpass = std::max(lowpass, a / (2.0 - a));
+      }
+      t.noise_lowpass_gain = lowpass;
+      t.noise = y_delta.array() + lowpass * y_delta.norm();
+    } else {
+      // A full Y: the filtered copy sum_j A^j (I - A) w_{k-j} per joint, by the l1 norm of the
+      // frozen response, G = max over box samples of sum_j |A(q)^j (I - A(q))| (entrywise), so
+      // |copy_i| <= (G |Y| delta)_i; the tail after J terms is below c rho^J ||I - A|| / (1 - rho)
+      // per entry. noise_lowpass_gain reports max_i sum_l G_il.
+      const MatrixXd g = filtered_l1_gain(*models.front(), spec, d.y, t.coupling, t.rho, 256);
+      t.noise_lowpass_gain = (g.rowwise().sum()).maxCoeff();
+      t.noise = y_delta + g * y_delta;
     }
-    t.noise_lowpass_gain = lowpass;
-    const VectorXd y_delta = d.y * t.velocity_noise;
-    t.noise = y_delta.cwiseAbs().array() + lowpass * (d.y.cwiseAbs() * t.velocity_noise).norm();
     // The continuous Theorem 2 ball for ||kappa||, in the 2-norm (W's level set): reported only.
     const double sigma1 = spec.use_margin ? b.sigma1.bound : b.sigma1.sampled;
     const double sigma2 = spec.use_margin ? b.sigma2.bound : b.sigma2.sampled;
     const double xn2 = d.x_norm * d.x_norm;
     const double xtx_min = linalg::symmetric_eigenvalues(d.x.transpose() * d.x)(0);
     const double ball = 2.0 * c.disturbance_rate.norm() * sigma2 * xn2 / (spec.theta * std::max(d.gamma_scalar, 1e-300));
-    t.theorem2_tracking = ball * std::sqrt(sigma2 * xn2 / (sigma1 * xtx_min));
+    t.theorem2_tracking = full ? 0.0 : ball * std::sqrt(sigma2 * xn2 / (sigma1 * xtx_min));  // Y = y I only
   } else {
     VectorXd k = c.momentum_gain;
     if (k.size() == 0) {
@@ -197,6 +246,239 @@ Result<Design> design_detection_observer(const std::vector<std::unique_ptr<DynMo
   return d;
 }
 
+Result<DetectionDesign> design_matrix_detection(const std::vector<std::unique_ptr<DynModel>>& models,
+                                                const Spec& spec, const Bounds& b, const ContactSpec& c) {
+  if (models.empty()) return ToolError{"contact: no model"};
+  const int n = models.front()->dof();
+  for (const auto& [v, name] : {std::pair<const VectorXd*, const char*>{&c.disturbance_rate, "disturbance_rate"},
+                                {&c.encoder_step, "encoder_step"},
+                                {&c.noise_amplitude, "noise_amplitude"}}) {
+    const std::string e = check_vector(*v, n, name, name == std::string("disturbance_rate"));
+    if (!e.empty()) return ToolError{e + " (the detection design trades it against the noise)"};
+  }
+  if (!(spec.period_s > 0.0)) return ToolError{"contact: the spec's sample period must be > 0"};
+  if (spec.actuation_delay_periods != 0)
+    return ToolError{"detection design: the matrix certificate is for the loop without actuation delay"};
+  const double T = spec.period_s;
+  DetectionDesign out;
+
+  // Samples of M^ over the box.
+  const int samples = std::max(c.m_samples, 256);
+  std::mt19937_64 rng(0x6d6261725f646574ull);
+  std::vector<MatrixXd> mass(samples, MatrixXd(n, n)), mass_inv(samples);
+  std::vector<VectorXd> qs(samples, VectorXd(n));
+  VectorXd q(n);
+  double s1 = 1e300, s2 = 0;
+  for (int k = 0; k < samples; ++k) {
+    box_sample(spec, n, k, rng, q);
+    qs[k] = q;
+    models.front()->mass(q, mass[k]);
+    mass[k] = 0.5 * (mass[k] + mass[k].transpose());
+    mass_inv[k] = linalg::inverse(mass[k]);
+    const VectorXd e = linalg::symmetric_eigenvalues(mass[k]);
+    if (!(e(0) > 0.0)) return ToolError{"detection design: M^ is not positive definite at a sample of the box"};
+    s1 = std::min(s1, e(0));
+    s2 = std::max(s2, e(n - 1));
+  }
+  out.samples = samples;
+  out.spread_scalar = s2 / s1;
+
+  // Mbar: the box centre or a sample, whichever spreads eig(Mbar M^-1) least over a strided
+  // subset (then over every sample for the chosen one).
+  auto spread_of = [&](const MatrixXd& mb, int stride, double* lo, double* hi, int* arg_lo, int* arg_hi) {
+    double a = 1e300, z = 0;
+    for (int k = 0; k < samples; k += stride) {
+      const VectorXd e = generalized_eigenvalues(mb, mass[k]);
+      if (e(0) < a) {
+        a = e(0);
+        if (arg_lo) *arg_lo = k;
+      }
+      if (e(n - 1) > z) {
+        z = e(n - 1);
+        if (arg_hi) *arg_hi = k;
+      }
+    }
+    if (lo) *lo = a;
+    if (hi) *hi = z;
+    return z / a;
+  };
+  const int stride = std::max(1, samples / 512), cand_stride = std::max(1, samples / 64);
+  VectorXd centre = 0.5 * (spec.q_min + spec.q_max);
+  MatrixXd m_centre(n, n);
+  models.front()->mass(centre, m_centre);
+  m_centre = 0.5 * (m_centre + m_centre.transpose());
+  out.spread_centre = spread_of(m_centre, stride, nullptr, nullptr, nullptr, nullptr);
+  out.q_bar = centre;
+  out.m_bar = m_centre;
+  out.q_bar_is_centre = true;
+  double best = out.spread_centre;
+  for (int k = 0; k < samples; k += cand_stride) {
+    const double sp = spread_of(mass[k], stride, nullptr, nullptr, nullptr, nullptr);
+    if (sp < best) {
+      best = sp;
+      out.m_bar = mass[k];
+      out.q_bar_is_centre = false;
+      out.q_bar = qs[k];
+    }
+  }
+  // Over every sample: the chosen one against the centre (kept if it is no worse).
+  int arg_lo = 0, arg_hi = 0;
+  out.spread_centre = spread_of(m_centre, 1, nullptr, nullptr, nullptr, nullptr);
+  if (!out.q_bar_is_centre && spread_of(out.m_bar, 1, nullptr, nullptr, nullptr, nullptr) >= out.spread_centre) {
+    out.q_bar = centre;
+    out.m_bar = m_centre;
+    out.q_bar_is_centre = true;
+  }
+  out.spread = spread_of(out.m_bar, 1, &out.lambda_min, &out.lambda_max, &arg_lo, &arg_hi);
+
+  // G_s = Mbar M^-1(q_s); the LMI's vertices: a strided subset and the extreme samples.
+  std::vector<MatrixXd> g(samples);
+  for (int k = 0; k < samples; ++k) g[k] = out.m_bar * mass_inv[k];
+  std::vector<int> vertex_ids;
+  const long nv = std::max<long>(8, std::min<long>(spec.lmi_grid_points, samples));
+  for (long k = 0; k < nv - 2; ++k) vertex_ids.push_back(static_cast<int>(k * samples / (nv - 2)));
+  vertex_ids.push_back(arg_lo);
+  vertex_ids.push_back(arg_hi);
+  const double y_cap = (1.0 - kMonotoneMargin) / (T * out.lambda_max);
+  const MatrixXd identity = MatrixXd::Identity(n, n);
+
+  ContactSpec cn = c;
+  cn.estimator = ContactEstimator::kNldo;
+  // The design at y: the certificate (search: vertices only, coarse) and the NLDO's thresholds.
+  auto design_at = [&](double y, bool final, MatrixCertificate& cert) -> Result<ContactThresholds> {
+    std::vector<MatrixXd> vert, all;
+    for (int k : vertex_ids) vert.push_back(identity - T * y * g[k]);
+    if (final)
+      for (int k = 0; k < samples; ++k) all.push_back(identity - T * y * g[k]);
+    cert = sampled_matrix_certificate(vert, final ? all : vert, final ? 1e-10 : 1e-6, final ? 6 : 0);
+    Design& d = out.design;
+    d = Design{};
+    d.method = Method::kSampledMaxRate;
+    d.y = y * out.m_bar;
+    d.x = linalg::inverse(d.y);
+    d.y_norm = linalg::spectral_norm(d.y);
+    d.x_norm = linalg::spectral_norm(d.x);
+    d.noise_gain = d.y_norm / (spec.use_margin ? b.sigma1.bound : b.sigma1.sampled);
+    d.sd_lambda_max = y * out.lambda_max;
+    d.sd_bound = d.sd_lambda_max;
+    d.sd_limit = 2.0 / T;
+    d.sd_ok = T * d.sd_lambda_max < 2.0;
+    d.sl_valid = cert.rho < 1.0;
+    d.sl_mu_min = y * out.lambda_min;
+    d.sl_mu_max = y * out.lambda_max;
+    d.sl_rho = cert.rho;
+    d.sl_spectral_lower = cert.spectral_lower;
+    d.sl_p = cert.p;
+    d.sl_lmi_solves = cert.solves;
+    d.rate_sampled_lmi = cert.rho < 1.0 ? -std::log(cert.rho) / T : 0.0;
+    if (!d.sl_valid) return ToolError{"detection design: no contraction certified"};
+    return derive_contact_thresholds(models, spec, b, d, cn);
+  };
+  // The least y whose latency bound for excess_factor x the threshold is within the target
+  // (bisection on ln y over [1e-3 y_cap, y_cap]; the cap if even it misses the target).
+  auto bound_at = [&](double y) {
+    MatrixCertificate cert;
+    const Result<ContactThresholds> t = design_at(y, false, cert);
+    return t ? t.value().latency_bound_s : std::numeric_limits<double>::infinity();
+  };
+  const double target = c.latency_target_s * (1.0 + 1e-9);
+  double ly = std::log(y_cap);
+  if (bound_at(y_cap) <= target) {
+    double lo = std::log(1e-3 * y_cap), hi = ly;
+    for (int i = 0; i < 40 && hi - lo > 1e-3; ++i) {
+      const double mid = 0.5 * (lo + hi);
+      (bound_at(std::exp(mid)) <= target ? hi : lo) = mid;
+    }
+    ly = hi;
+  }
+  out.y = std::exp(ly);
+  // The final certificate is over every sample (the search's only over the vertices): if its
+  // bound misses the target, y moves up in 1 % steps while the cap allows.
+  Result<ContactThresholds> tn = design_at(out.y, true, out.certificate);
+  while (tn && tn.value().latency_bound_s > target && out.y < y_cap) {
+    out.y = std::min(1.01 * out.y, y_cap);
+    tn = design_at(out.y, true, out.certificate);
+  }
+  if (!tn) return tn.error();
+  out.objective = static_objective(tn.value());
+  out.latency_bound_s = tn.value().latency_bound_s;
+  out.latency_target_s = c.latency_target_s;
+  out.latency_excess = c.excess_factor;
+  out.rate = out.design.rate_sampled_lmi;
+  out.rate_least = out.certificate.rho_least < 1.0 ? -std::log(out.certificate.rho_least) / T : 0.0;
+
+  // The momentum observer, per joint by the same criterion: the scalar lag at rest crosses
+  // (1 - 1/k_eff) k th after ceil(ln(1 - 1/k_eff) / ln(1 - T K)) samples (c = 1), so the least
+  // K_i within the target is T K = 1 - (1 - 1/k_eff)^(1/n), n = floor(target / T) - (debounce - 1).
+  // It is the same on every joint: the bound does not depend on the joint.
+  out.momentum_gain = VectorXd(n);
+  {
+    const double gm = c.margin * c.model_error / (1.0 - c.model_error), k_eff = c.excess_factor * (1.0 - gm);
+    const double steps = std::floor(c.latency_target_s / T + 1e-9) - (c.debounce_samples - 1);
+    const double tk = k_eff > 1.0 && steps >= 1.0 ? (1.0 + 1e-9) * (1.0 - std::pow(1.0 - 1.0 / k_eff, 1.0 / steps)) : 1.0;
+    for (int i = 0; i < n; ++i) out.momentum_gain(i) = std::min(tk, 1.0 - kMonotoneMargin) / T;
+  }
+  ContactSpec cm = c;
+  cm.estimator = ContactEstimator::kMomentum;
+  cm.momentum_gain = out.momentum_gain;
+  const Result<ContactThresholds> tm = derive_contact_thresholds(models, spec, b, out.design, cm);
+  if (!tm) return tm.error();
+  out.momentum_objective = static_objective(tm.value());
+  out.momentum_latency_bound_s = tm.value().latency_bound_s;
+  return out;
+}
+
+std::string detection_text(const DetectionDesign& d) {
+  std::ostringstream o;
+  o << std::setprecision(5);
+  const int n = static_cast<int>(d.q_bar.size());
+  o << "Detection gain (matrix): Y = y Mbar, y = " << d.y << ", Mbar = M^(q_bar) at "
+    << (d.q_bar_is_centre ? "the box centre" : "a sample") << ", q_bar =";
+  for (int i = 0; i < n; ++i) o << " " << d.q_bar(i);
+  o << "\n  eig(Mbar M^-1(q)) over " << d.samples << " samples in [" << d.lambda_min << ", " << d.lambda_max
+    << "], spread " << d.spread << " (Mbar at the box centre " << d.spread_centre << "; Y = y I: sigma2/sigma1 "
+    << d.spread_scalar << ")\n  monotone: dt y lambda_max = " << d.y * d.lambda_max * 2.0 / d.design.sd_limit
+    << "; modes y lambda in [" << d.design.sl_mu_min << ", " << d.design.sl_mu_max << "] /s\n";
+  o << "  certificate (CSDP, " << d.certificate.vertices << " vertices, " << d.certificate.cut_rounds
+    << " cut rounds, " << d.certificate.solves << " solves): least rho " << std::setprecision(8)
+    << d.certificate.rho_least << std::setprecision(5) << " (rate " << d.rate_least << " /s); used rho "
+    << std::setprecision(8) << d.design.sl_rho << std::setprecision(5) << " (rate " << d.rate
+    << " /s, over every sample), c = sqrt(cond P) = " << d.certificate.coupling << "\n";
+  o << "  criterion: the least gain whose latency bound for " << d.latency_excess << " x the threshold is <= "
+    << d.latency_target_s * 1e3 << " ms: NLDO " << d.latency_bound_s * 1e3 << " ms, momentum "
+    << d.momentum_latency_bound_s * 1e3 << " ms with K =";
+  for (int i = 0; i < d.momentum_gain.size(); ++i) o << " " << d.momentum_gain(i);
+  o << "\n";
+  return o.str();
+}
+
+std::string detection_json(const DetectionDesign& d) {
+  json j = {{"y", d.y},
+            {"q_bar", to_json(d.q_bar)},
+            {"q_bar_is_centre", d.q_bar_is_centre},
+            {"spread", d.spread},
+            {"spread_centre", d.spread_centre},
+            {"spread_scalar", d.spread_scalar},
+            {"lambda_min", d.lambda_min},
+            {"lambda_max", d.lambda_max},
+            {"rho_least", d.certificate.rho_least},
+            {"rate_least", d.rate_least},
+            {"rho", d.design.sl_rho},
+            {"rate", d.rate},
+            {"coupling", d.certificate.coupling},
+            {"vertices", d.certificate.vertices},
+            {"latency_target_s", d.latency_target_s},
+            {"latency_bound_s", d.latency_bound_s},
+            {"momentum_latency_bound_s", d.momentum_latency_bound_s},
+            {"momentum_gain", to_json(d.momentum_gain)},
+            {"static_objective", d.objective},
+            {"momentum_static_objective", d.momentum_objective}};
+  json m = json::array();
+  for (int i = 0; i < d.m_bar.rows(); ++i) m.push_back(to_json(d.m_bar.row(i).transpose()));
+  j["m_bar"] = m;
+  return j.dump();
+}
+
 Result<ContactSpec> parse_contact_spec(const std::string& json_text, const std::string& origin, const Robot& robot) {
   return detail::guarded(origin, [&] {
     json j;
@@ -244,10 +526,12 @@ Result<ContactSpec> parse_contact_spec(const std::string& json_text, const std::
       detail::fail(origin + ": " + field_error("debounce_samples", "must be a whole number in [1, 1000]"));
     c.debounce_samples = static_cast<int>(deb);
     c.excess_factor = num("excess_factor", 3.0);
+    c.latency_target_s = num("latency_target_s", c.latency_target_s);
+    if (!(c.latency_target_s > 0.0)) detail::fail(origin + ": " + field_error("latency_target_s", "must be > 0"));
     for (const auto& [key, v] : j.items()) {
       static const char* known[] = {"comment", "coulomb", "viscous", "payload_torque", "disturbance_rate", "encoder_step",
                                     "noise_amplitude", "momentum_gain", "initial_disturbance", "model_error", "margin",
-                                    "collision_factor", "debounce_samples", "excess_factor"};
+                                    "collision_factor", "debounce_samples", "excess_factor", "latency_target_s"};
       bool ok = false;
       for (const char* k : known) ok = ok || key == k;
       if (!ok) detail::fail(origin + ": unknown field contact." + key);

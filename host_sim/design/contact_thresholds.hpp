@@ -21,8 +21,8 @@
 // 2. |e_i|, the estimator's error, from a contraction per sample: e_{k+1} = A_k e_k + Delta_k
 //    with Delta_k the change of tau_d over the sample, ||A_k||_P <= rho in a norm P.
 //    NLDO (Y symmetric): the design's discrete Lyapunov certificate (Design::sl_rho, P = X
-//    without delay), so ||e||_X <= sum rho^j ||Delta||_X and in the 2-norm
-//    ||e|| <= c sum_j rho^j ||Delta_{k-j}||, c = sqrt(cond X). Momentum observer: each joint is
+//    without delay, or the full-matrix Design::sl_p when set), so ||e||_P <= sum rho^j ||Delta||_P
+//    and in the 2-norm ||e|| <= c sum_j rho^j ||Delta_{k-j}||, c = sqrt(cond P). Momentum observer: each joint is
 //    the scalar lag r+ - tau = (1 - T K_i)(r - tau), so the same with c = 1 per joint.
 //    Delta splits into
 //    - the smooth variation, |d tau_d,i / dt| <= kappa_i (payload, viscous friction and model
@@ -57,10 +57,18 @@
 //     t <= T ceil(ln((1 - 1/k_eff) / c) / ln rho) + T (debounce - 1)
 // (with c = 1: -ln(1 - 1/k_eff) / beta + debounce periods, beta = -ln(rho) / T).
 //
-// Detection gain: Y = y I with the fastest certified sampled rate whose modes are all monotone
-// (dt lambda_max(Y M^-1) <= 1, i.e. y <= sigma1 / dt; sampled_max_rate with that cap), apart
-// from the compensation gain. The unrestricted sampled_max_rate (fast mode at -rho, ringing)
-// is reported too: its noise gain dt mu / (2 - dt mu) on the fast mode makes it a poor detector.
+// Detection gain (design_matrix_detection): Y = y Mbar with Mbar = M^(q_bar) at the sampled q
+// (or the box centre) that minimises the spread of eig(Mbar M^-1(q)) over the samples, so that
+// every mode of Y M^-1(q) is near y: with every mode monotone, dt y lambda_max <= 1 caps y and
+// the slowest mode is y lambda_min, so the spread alone sets how slow it is. The certificate is
+// a full-matrix discrete Lyapunov P (sampled_matrix_certificate: A(q_s) = I - dt Y M^-1(q_s),
+// CSDP, bisection on rho); the thresholds use its rho and c = sqrt(cond P). y is chosen by a
+// latency target: the least y in (0, (1 - kMonotoneMargin) / (dt lambda_max)] whose latency
+// bound for excess_factor x the threshold is <= latency_target_s (the cap if none is): the
+// least gain, so the least noise part, that meets it. The momentum observer's K_i by the same
+// criterion, per joint (the scalar lag's bound, which is the same on every joint). The
+// scalar designs Y = y I (design_detection_observer) stay
+// for comparison.
 #pragma once
 
 #include <string>
@@ -73,6 +81,7 @@ enum class ContactEstimator { kNldo, kMomentum };
 const char* contact_estimator_name(ContactEstimator e);
 
 inline constexpr double kArmFraction = 0.05;
+inline constexpr double kMonotoneMargin = 0.05;  // dt lambda_max(Y M^-1) <= 1 - this at the samples
 
 struct ContactSpec {
   ContactEstimator estimator = ContactEstimator::kNldo;
@@ -89,6 +98,7 @@ struct ContactSpec {
   double collision_factor = 1.5; // collision level / contact level, >= 1
   int debounce_samples = 3;
   double excess_factor = 3.0;    // k of the reported latency bound, > 1
+  double latency_target_s = 0.010;  // the detection gains' criterion (design_matrix_detection)
   int m_samples = 4096;          // q samples for max |(M^ delta)_i| (momentum observer)
 };
 
@@ -135,10 +145,38 @@ double contact_latency_bound(const ContactThresholds& t, double k);
 Result<Design> design_detection_observer(const std::vector<std::unique_ptr<DynModel>>& models, const Robot& robot,
                                          const Spec& spec, const Bounds& b, bool monotone);
 
+// The matrix detection design of the header comment, for the contact spec `c` (its
+// estimator field is ignored; both estimators' gains are designed).
+struct DetectionDesign {
+  Design design;            // Y = y Mbar; sl_rho, sl_p: the matrix certificate
+  double y = 0;
+  VectorXd q_bar;           // where Mbar = M^(q_bar) is taken
+  MatrixXd m_bar;
+  bool q_bar_is_centre = false;
+  double spread = 0;        // lambda_max / lambda_min of eig(Mbar M^-1(q)) over the samples
+  double spread_centre = 0; // the same with Mbar at the box centre
+  double spread_scalar = 0; // the same for Y = y I: sigma2 / sigma1 over the samples
+  double lambda_min = 0, lambda_max = 0;  // sampled range of eig(Mbar M^-1(q))
+  long samples = 0;         // q samples (corners, then uniform)
+  double latency_excess = 0, latency_target_s = 0;
+  double latency_bound_s = 0;           // the NLDO's at y
+  double momentum_latency_bound_s = 0;  // the momentum observer's at K
+  double objective = 0;     // max_i static_i / (friction_i + payload_i) at y (reported)
+  MatrixCertificate certificate;
+  double rate = 0;          // -ln(sl_rho) / T, what the thresholds use
+  double rate_least = 0;    // -ln(rho_least) / T, the fastest the certificate finds
+  VectorXd momentum_gain;   // K_i
+  double momentum_objective = 0;
+};
+Result<DetectionDesign> design_matrix_detection(const std::vector<std::unique_ptr<DynModel>>& models,
+                                                const Spec& spec, const Bounds& b, const ContactSpec& c);
+std::string detection_text(const DetectionDesign& d);
+std::string detection_json(const DetectionDesign& d);  // a JSON object
+
 // A contact spec file (JSON) for `robot`: {"coulomb": [...], "viscous": [...], "payload_torque":
 // [...], "model_error": e, "disturbance_rate": [...], "encoder_step": [...],
 // "noise_amplitude": [...], optional "margin", "collision_factor", "debounce_samples",
-// "excess_factor", "momentum_gain", "initial_disturbance"}. An error names the field.
+// "excess_factor", "latency_target_s", "momentum_gain", "initial_disturbance"}. An error names the field.
 Result<ContactSpec> parse_contact_spec(const std::string& json_text, const std::string& origin, const Robot& robot);
 
 // The report section (text) and the JSON object of a set of thresholds.

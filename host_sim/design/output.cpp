@@ -422,24 +422,32 @@ int design_and_report(const CommandLine& c, std::string& out, std::string& err, 
     cs << cf.rdbuf();
     const Result<ContactSpec> cspec = parse_contact_spec(cs.str(), c.contact_path, robot);
     if (!cspec) return fail(cspec.error());
-    const Result<Design> fastest = design_detection_observer(models, robot, spec, b, false);
-    const Result<Design> det = design_detection_observer(models, robot, spec, b, true);
+    // The detection design: Y = y Mbar with its matrix certificate, K_i by the same criterion;
+    // the scalar Y = y I designs for comparison.
+    const Result<DetectionDesign> det = design_matrix_detection(models, spec, b, cspec.value());
     if (!det) return fail(det.error());
+    const Result<Design> fastest = design_detection_observer(models, robot, spec, b, false);
+    const Result<Design> scalar = design_detection_observer(models, robot, spec, b, true);
     ContactSpec cn = cspec.value(), cm = cspec.value();
     cn.estimator = ContactEstimator::kNldo;
     cm.estimator = ContactEstimator::kMomentum;
-    const Result<ContactThresholds> tn = derive_contact_thresholds(models, spec, b, det.value(), cn);
+    if (cm.momentum_gain.size() == 0) cm.momentum_gain = det.value().momentum_gain;
+    const Result<ContactThresholds> tn = derive_contact_thresholds(models, spec, b, det.value().design, cn);
     if (!tn) return fail(tn.error());
-    const Result<ContactThresholds> tm = derive_contact_thresholds(models, spec, b, det.value(), cm);
+    const Result<ContactThresholds> tm = derive_contact_thresholds(models, spec, b, det.value().design, cm);
     if (!tm) return fail(tm.error());
     std::ostringstream o;
-    o << std::setprecision(6) << "\nDetection gain (monotone modes, y <= sigma1 / dt): y = " << det.value().y(0, 0)
-      << ", sampled rate " << det.value().rate_sampled_lmi << " /s";
+    o << std::setprecision(6) << "\n" << detection_text(det.value());
+    if (scalar) o << "  for comparison, Y = y I with monotone modes: y = " << scalar.value().y(0, 0) << ", sampled rate "
+                  << scalar.value().rate_sampled_lmi << " /s";
     if (fastest) o << "; unrestricted sampled_max_rate: y = " << fastest.value().y(0, 0) << ", rate "
                    << fastest.value().rate_sampled_lmi << " /s (fast mode rings)";
     o << "\n" << contact_text(tn.value()) << contact_text(tm.value());
     if (!c.quiet) out += o.str();
-    contact_section = {{"detection_y", det.value().y(0, 0)}, {"detection_rate", det.value().rate_sampled_lmi},
+    contact_section = {{"detection", json::parse(detection_json(det.value()))},
+                       {"detection_y", det.value().y}, {"detection_rate", det.value().rate},
+                       {"scalar_y", scalar ? scalar.value().y(0, 0) : 0.0},
+                       {"scalar_rate", scalar ? scalar.value().rate_sampled_lmi : 0.0},
                        {"fastest_y", fastest ? fastest.value().y(0, 0) : 0.0},
                        {"fastest_rate", fastest ? fastest.value().rate_sampled_lmi : 0.0},
                        {"nldo", json::parse(contact_json(tn.value()))},

@@ -11,6 +11,7 @@
 
 #include "contact_thresholds.hpp"
 #include "design.hpp"
+#include "linalg.hpp"
 
 namespace nldo_design {
 namespace {
@@ -82,6 +83,165 @@ TEST(ContactDetectionGain, MonotoneDesignIsAtTheCapAndTheFastestBalancesTheVerti
   EXPECT_NEAR(t.noise_lowpass_gain, a / (2.0 - a), 1e-9 * t.noise_lowpass_gain);
   const ContactThresholds tm = derive_contact_thresholds(r.models, r.spec, r.bounds, r.monotone, c).value();
   EXPECT_DOUBLE_EQ(tm.noise_lowpass_gain, 1.0);
+}
+
+// The matrix detection design on the SCARA (contact_thresholds.hpp), computed once.
+const DetectionDesign& scara_matrix() {
+  static const DetectionDesign* d = [] {
+    const Rig& r = scara();
+    return new DetectionDesign(design_matrix_detection(r.models, r.spec, r.bounds, scara_contact(ContactEstimator::kNldo)).value());
+  }();
+  return *d;
+}
+
+// eig(Y M^-1(q)) at fresh random q of the box (not the design's samples).
+template <typename F>
+void at_fresh_q(const Rig& r, int count, F f) {
+  std::mt19937_64 rng(0x66726573685f71ull);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const int n = r.robot.n;
+  VectorXd q(n);
+  MatrixXd m(n, n);
+  for (int k = 0; k < count; ++k) {
+    for (int i = 0; i < n; ++i) q(i) = r.spec.q_min(i) + (r.spec.q_max(i) - r.spec.q_min(i)) * u(rng);
+    r.models.front()->mass(q, m);
+    f(m);
+  }
+}
+
+// Y = y Mbar equalises the modes: the spread of eig(Mbar M^-1) is far below sigma2/sigma1, every
+// mode is monotone at fresh q, and the slowest is far faster than the scalar design's.
+TEST(ContactMatrixDetection, ModesNearYAndMonotone) {
+  const Rig& r = scara();
+  const DetectionDesign& d = scara_matrix();
+  const double dt = r.spec.period_s;
+  // Y symmetric positive definite, Y = y Mbar.
+  EXPECT_LE((d.design.y - d.design.y.transpose()).cwiseAbs().maxCoeff(), 1e-12 * d.design.y.norm());
+  EXPECT_LE((d.design.y - d.y * d.m_bar).cwiseAbs().maxCoeff(), 1e-12 * d.design.y.norm());
+  // The chosen Mbar is no worse than the box centre's (it is kept otherwise), and the spread is
+  // below the scalar gain's sigma2 / sigma1 (on the SCARA 261; measured, can fail).
+  EXPECT_LE(d.spread, d.spread_centre);
+  EXPECT_LT(d.spread, 0.1 * d.spread_scalar);
+  EXPECT_NEAR(d.spread, d.lambda_max / d.lambda_min, 1e-12 * d.spread);
+  // At the samples the monotone cap holds with its margin; at fresh q every eigenvalue of
+  // Y M^-1 is real, positive (Y > 0, M > 0) and dt lambda <= 1: the margin covers the points
+  // between samples (can fail if the sampling misses a peak of lambda_max by > 5 %).
+  EXPECT_LE(dt * d.y * d.lambda_max, 1.0 - kMonotoneMargin + 1e-12);
+  double lo = 1e300, hi = 0;
+  at_fresh_q(r, 2000, [&](const MatrixXd& m) {
+    const VectorXd e = generalized_eigenvalues(d.design.y, m);
+    ASSERT_EQ(e.size(), 4);
+    lo = std::min(lo, e(0));
+    hi = std::max(hi, e(3));
+  });
+  EXPECT_GT(lo, 0.0);
+  EXPECT_LE(dt * hi, 1.0);
+  // Every mode is near y: within the sampled range (5 % allowance for points between samples).
+  EXPECT_GE(lo, 0.95 * d.y * d.lambda_min);
+  EXPECT_LE(hi, 1.05 * d.y * d.lambda_max);
+  // The slowest certified rate, against the scalar monotone design's (3.8 /s on the SCARA).
+  EXPECT_GT(d.rate, 10.0 * r.monotone.rate_sampled_lmi);
+}
+
+// The full-matrix certificate: P > 0, lambda_min(P) = 1, ||A(q)||_P <= rho at the samples (by
+// construction); at fresh q measured: the contraction there is within 10 % of the certified
+// rate (a test of the 4096 samples' coverage; it fails if A(q) between them contracts less).
+// rho is no better than the spectral radius at the vertices (no P can beat it), and the least
+// rho of the bisection is no worse than the relaxed rho the thresholds use.
+TEST(ContactMatrixDetection, CertificateHoldsAtFreshConfigurations) {
+  const Rig& r = scara();
+  const DetectionDesign& d = scara_matrix();
+  const MatrixCertificate& c = d.certificate;
+  const double dt = r.spec.period_s;
+  ASSERT_EQ(c.p.rows(), 4);
+  const VectorXd ep = linalg::symmetric_eigenvalues(c.p);
+  EXPECT_NEAR(ep(0), 1.0, 1e-9);
+  EXPECT_NEAR(c.coupling, std::sqrt(ep(3) / ep(0)), 1e-9 * c.coupling);
+  EXPECT_LT(c.rho, 1.0);
+  EXPECT_GE(c.rho_least, c.spectral_lower - 1e-12);
+  EXPECT_LE(c.rho_least, c.rho + 1e-12);
+  EXPECT_DOUBLE_EQ(d.design.sl_rho, c.rho);
+  EXPECT_NEAR(d.rate, -std::log(c.rho) / dt, 1e-9 * d.rate);
+  // ||A||_P^2 = lambda_max((A' P A) P^-1).
+  double worst = 0;
+  at_fresh_q(r, 2000, [&](const MatrixXd& m) {
+    const MatrixXd a = MatrixXd::Identity(4, 4) - dt * d.design.y * linalg::inverse(m);
+    const MatrixXd apa = a.transpose() * c.p * a;
+    worst = std::max(worst, std::sqrt(generalized_eigenvalues(0.5 * (apa + apa.transpose()), c.p)(3)));
+  });
+  EXPECT_LT(worst, 1.0);
+  EXPECT_GE(-std::log(worst) / dt, 0.9 * d.rate) << "worst " << worst << " rho " << c.rho;
+}
+
+// On symmetric vertices P = I is optimal (||A|| = spectral radius): the certificate's least rho
+// is the vertices' spectral radius within the bisection's tolerance.
+TEST(ContactMatrixDetection, CertificateOfSymmetricVerticesIsTheSpectralRadius) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<MatrixXd> a;
+  const double radius = 0.9;
+  for (int k = 0; k < 6; ++k) {
+    MatrixXd b(3, 3);
+    for (int i = 0; i < 9; ++i) b.data()[i] = u(rng);
+    MatrixXd s = 0.5 * (b + b.transpose());
+    s *= radius / linalg::spectral_norm(s);
+    a.push_back(s);
+  }
+  const MatrixCertificate c = sampled_matrix_certificate(a, a, 1e-9, 0);
+  EXPECT_NEAR(c.spectral_lower, radius, 1e-12);
+  EXPECT_NEAR(c.rho_least, radius, 1e-6);  // tol 1e-9 on the bracket, the solver's accuracy on P
+  EXPECT_LT(c.rho, 1.0);
+}
+
+// The criterion: the least gains whose latency bound for 3 x the threshold is within the target.
+// The momentum observer's K is exact: T K = 1 - (1 - 1/k_eff)^(1/n) on every joint, the bound is
+// the target, and 1 % less K misses it (the crossing moves past n samples).
+TEST(ContactMatrixDetection, GainsAreTheLeastWithinTheLatencyTarget) {
+  const Rig& r = scara();
+  const DetectionDesign& d = scara_matrix();
+  ContactSpec c = scara_contact(ContactEstimator::kNldo);
+  EXPECT_LE(d.latency_bound_s, c.latency_target_s + 1e-12);
+  const ContactThresholds tn = derive_contact_thresholds(r.models, r.spec, r.bounds, d.design, c).value();
+  EXPECT_DOUBLE_EQ(tn.latency_bound_s, d.latency_bound_s);
+  // The thresholds use the matrix certificate: its rho and c = sqrt(cond P).
+  EXPECT_DOUBLE_EQ(tn.rho, d.design.sl_rho);
+  EXPECT_NEAR(tn.coupling, d.certificate.coupling, 1e-9 * tn.coupling);
+  EXPECT_DOUBLE_EQ(tn.theorem2_tracking, 0.0);
+  c.estimator = ContactEstimator::kMomentum;
+  c.momentum_gain = d.momentum_gain;
+  const ContactThresholds tm = derive_contact_thresholds(r.models, r.spec, r.bounds, d.design, c).value();
+  EXPECT_LE(tm.latency_bound_s, c.latency_target_s + 1e-12);
+  for (int i = 1; i < 4; ++i) EXPECT_DOUBLE_EQ(d.momentum_gain(i), d.momentum_gain(0));
+  c.momentum_gain = 0.99 * d.momentum_gain;
+  const ContactThresholds slower = derive_contact_thresholds(r.models, r.spec, r.bounds, d.design, c).value();
+  EXPECT_GT(slower.latency_bound_s, c.latency_target_s);
+}
+
+// The NLDO's noise part with a full Y: the direct |Y| delta plus the frozen l1 response
+// G |Y| delta, G >= I on the diagonal (sum_j A^j (I - A) = I telescopes), so noise_i is at least
+// twice the direct term; and it bounds the filtered copy simulated at fresh frozen q with the
+// worst sign sequence of a joint.
+TEST(ContactMatrixDetection, NoisePartBoundsTheFrozenResponse) {
+  const Rig& r = scara();
+  const DetectionDesign& d = scara_matrix();
+  const ContactSpec c = scara_contact(ContactEstimator::kNldo);
+  const ContactThresholds t = derive_contact_thresholds(r.models, r.spec, r.bounds, d.design, c).value();
+  const VectorXd direct = d.design.y.cwiseAbs() * t.velocity_noise;
+  for (int i = 0; i < 4; ++i) EXPECT_GE(t.noise(i), 2.0 * direct(i) * (1.0 - 1e-12)) << i;
+  EXPECT_GE(t.noise_lowpass_gain, 1.0);
+  const double dt = r.spec.period_s;
+  at_fresh_q(r, 20, [&](const MatrixXd& m) {
+    const MatrixXd step = dt * d.design.y * linalg::inverse(m), a = MatrixXd::Identity(4, 4) - step;
+    // sum_j |(A^j (I - A))_il| direct_l: the largest |copy_i| over sign sequences of w_l.
+    MatrixXd term = step, sum = MatrixXd::Zero(4, 4);
+    for (int j = 0; j < 5000; ++j) {
+      sum += term.cwiseAbs();
+      term = a * term;
+    }
+    const VectorXd copy = sum * direct;
+    // 5 %: G is the maximum over 256 box samples, these q are others.
+    for (int i = 0; i < 4; ++i) EXPECT_LE(direct(i) + copy(i), t.noise(i) * (1.0 + 0.05)) << i;
+  });
 }
 
 TEST(ContactThresholds, PartsComposeAsTheArgument) {
@@ -243,9 +403,12 @@ TEST(ContactTool, ScaraReportAndJson) {
   ASSERT_EQ(run(9, argv, out, err), 0) << err;
   EXPECT_NE(out.find("Contact thresholds (nldo)"), std::string::npos);
   EXPECT_NE(out.find("Contact thresholds (momentum)"), std::string::npos);
+  EXPECT_NE(out.find("Detection gain (matrix): Y = y Mbar"), std::string::npos);
   const std::string j = read(json_path);
   EXPECT_NE(j.find("\"contact\""), std::string::npos);
   EXPECT_NE(j.find("\"latency_bound_s\""), std::string::npos);
+  EXPECT_NE(j.find("\"m_bar\""), std::string::npos);
+  EXPECT_NE(j.find("\"rho_least\""), std::string::npos);
 }
 
 }  // namespace
