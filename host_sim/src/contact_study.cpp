@@ -296,7 +296,7 @@ struct Rig {
   const StudyOptions& opt;
   const nldo_design::Spec& spec;
   const ContactThresholds* th[kEstimators];
-  double y_det;
+  const nldo_design::MatrixXd& y_det;  // the detection NLDO's Y = y Mbar
   double arming_s;
   double settle_rate = 1.0;  // the compensation observer's slowest rate, y / sigma2
   double y_comp = 1.0;
@@ -311,7 +311,7 @@ struct Rig {
   V encoder_step;
 
   Rig(const ArmSpec<N>& a, const StudyOptions& o, const nldo_design::Spec& s, const ContactThresholds* t0,
-      const ContactThresholds* t1, double y, double arm_s)
+      const ContactThresholds* t1, const nldo_design::MatrixXd& y, double arm_s)
       : arm(a), opt(o), spec(s), th{t0, t1, t1}, y_det(y), arming_s(arm_s), nominal(a.desc), jac(a.desc),
         momentum(nominal, a.desc) {
     for (int i = 0; i < N; ++i)
@@ -443,7 +443,8 @@ struct Rig {
     wc.singular_threshold = 0.05;
     configured = configured && wrench.configure(wc).ok();
     configured = configured && mo.configure(mc) == contact::MomentumConfigError::kNone;
-    oc.y = y_det * SquareMat<double, N>::Identity();
+    for (int i = 0; i < N; ++i)
+      for (int j = 0; j < N; ++j) oc.y(i, j) = y_det(i, j);
     configured = configured && det.configure(oc) == observer::ConfigError::kNone;
     if (!configured) {  // the thresholds and gains come from the design tool: a refusal is a bug
       rec.stable = false;
@@ -452,12 +453,16 @@ struct Rig {
 
     typename Chain::Data data{}, pdata{};
     model::DynamicsTerms<double, N> terms{};
-    V q_prev_m = V::Zero(), tau_comp = V::Zero(), baseline[kEstimators];
+    V q_prev_m = V::Zero(), tau_comp = V::Zero(), baseline[kEstimators], baseline_sum[kEstimators], end_sum[kEstimators];
     for (auto& b : baseline) b.setZero();
+    for (auto& b : baseline_sum) b.setZero();
+    for (auto& b : end_sum) b.setZero();
+    long baseline_n = 0, end_n = 0;
     bool reflex = false;
     double contact_force_now[3] = {0, 0, 0};
     std::uniform_real_distribution<double> noise(-opt.noise_amplitude, opt.noise_amplitude);
     const long samples = static_cast<long>(std::ceil(duration / T));
+    const long force_window = static_cast<long>(std::lround(kForceWindowS / T));
     // Detection window after the first contact: 300 ms for an impact (above the slowest
     // latency bound, the SCARA's 125 ms at 3x), the whole push.
     const double window_s = c.impact ? 0.3 : 1e9;
@@ -587,18 +592,27 @@ struct Rig {
           }
         }
       }
-      // Pushes: baseline just before the push, the quasi-static estimate at the end.
+      // Pushes: the baseline over the window just before the push, the quasi-static estimate
+      // over the window at the end (both quasi-static: the mean removes the measurement noise
+      // that the estimators pass, more the faster they are, not the estimate's bias).
       if (c.on && !c.impact) {
-        if (t < c.push_start)
-          for (int e = 0; e < ne; ++e) baseline[e] = est[e];
+        if (t < c.push_start && t >= c.push_start - kForceWindowS) {
+          for (int e = 0; e < ne; ++e) baseline_sum[e] += est[e];
+          ++baseline_n;
+        }
+        if (k >= samples - force_window) {
+          for (int e = 0; e < ne; ++e) end_sum[e] += est[e];
+          ++end_n;
+        }
         if (k == samples - 1 && !force_logged) {
+          for (int e = 0; e < ne; ++e) baseline[e] = baseline_sum[e] / std::max<long>(1, baseline_n);
           force_logged = true;
           Mat<double, 3, N> jl;
           double x[3], v[3];
           point_state(nominal, pdata, qm, qdm, c, x, v, &jl);
           for (int e = 0; e < ne; ++e) {
             contact::WrenchEstimate<double, 3> w;
-            const V tau_ext = est[e] - baseline[e];
+            const V tau_ext = end_sum[e] / std::max<long>(1, end_n) - baseline[e];
             if (wrench.estimate(jl, tau_ext, w) != contact::WrenchError::kNone) continue;
             double err = 0, fn = 0;
             for (int r = 0; r < 3; ++r) {
@@ -710,8 +724,6 @@ Result<StudyResult> run_arm(const ArmSpec<N>& arm, const StudyOptions& o) {
   const Result<Bounds> b = compute_bounds(models, spec.value().q_min, spec.value().q_max, spec.value().qd_max,
                                           spec.value().grid_points);
   if (!b) return b.error();
-  const Result<Design> det = design_detection_observer(models, robot.value(), spec.value(), b.value(), true);
-  if (!det) return det.error();
 
   ContactSpec cs;
   cs.coulomb = VectorXd(N);
@@ -725,19 +737,34 @@ Result<StudyResult> run_arm(const ArmSpec<N>& arm, const StudyOptions& o) {
   cs.noise_amplitude = VectorXd::Constant(N, o.noise_amplitude);
   cs.model_error = o.model_error;
   planned_bounds<N>(arm, o, spec.value(), o.free_runs + o.contact_runs, cs.disturbance_rate, cs.payload_torque);
+  // The detection design (contact_thresholds.hpp): Y = y Mbar with its matrix certificate and
+  // the momentum observer's K_i, both the least gains within the latency target.
+  const Result<DetectionDesign> det = design_matrix_detection(models, spec.value(), b.value(), cs);
+  if (!det) return det.error();
   ContactSpec cn = cs, cm = cs;
+  cm.momentum_gain = det.value().momentum_gain;
   cn.estimator = ContactEstimator::kNldo;
   cm.estimator = ContactEstimator::kMomentum;
-  const Result<ContactThresholds> tn = derive_contact_thresholds(models, spec.value(), b.value(), det.value(), cn);
+  const Result<ContactThresholds> tn = derive_contact_thresholds(models, spec.value(), b.value(), det.value().design, cn);
   if (!tn) return tn.error();
-  const Result<ContactThresholds> tm = derive_contact_thresholds(models, spec.value(), b.value(), det.value(), cm);
+  const Result<ContactThresholds> tm = derive_contact_thresholds(models, spec.value(), b.value(), det.value().design, cm);
   if (!tm) return tm.error();
 
   StudyResult r;
   r.arm = N == 6 ? Arm::kPuma : Arm::kScara;
   r.dof = N;
   r.y_compensation = o.y_compensation > 0 ? o.y_compensation : arm.y_compensation;
-  r.y_detection = det.value().y(0, 0);
+  r.y_detection = det.value().y;
+  r.detection_rate = det.value().rate;
+  r.detection_rate_least = det.value().rate_least;
+  r.detection_spread = det.value().spread;
+  r.detection_spread_scalar = det.value().spread_scalar;
+  r.detection_coupling = det.value().certificate.coupling;
+  r.detection_q_bar_is_centre = det.value().q_bar_is_centre;
+  for (int i = 0; i < N; ++i) {
+    r.detection_q_bar.push_back(det.value().q_bar(i));
+    for (int j = 0; j < N; ++j) r.detection_y_matrix.push_back(det.value().design.y(i, j));
+  }
   r.thresholds[0] = summarise(tn.value(), r.y_detection);
   r.thresholds[1] = summarise(tm.value(), tm.value().momentum_gain(0));
   for (int i = 0; i < N; ++i) {
@@ -746,7 +773,7 @@ Result<StudyResult> run_arm(const ArmSpec<N>& arm, const StudyOptions& o) {
   }
   // KDL's column (PUMA): the nominal chain with its armature as KDL joint inertia, the momentum
   // observer's thresholds and its gain (KDL takes one gain for every joint: the design's K is
-  // (1 - rho) / T on every joint).
+  // the same on every joint: design_matrix_detection's criterion does not depend on the joint).
   int ne = 2;
   double kdl_gain = tm.value().momentum_gain(0);
   r.kdl = "absent: this build has no orocos_kdl";
@@ -774,7 +801,7 @@ Result<StudyResult> run_arm(const ArmSpec<N>& arm, const StudyOptions& o) {
     if (o.progress) o.progress(static_cast<double>(k) / total);
     const bool with_contact = k >= o.free_runs;
     const std::uint64_t seed = o.seed * 1000003ull + static_cast<std::uint64_t>(k);
-    Rig<N> local(arm, quiet, spec.value(), &tn.value(), &tm.value(), r.y_detection, arming);
+    Rig<N> local(arm, quiet, spec.value(), &tn.value(), &tm.value(), det.value().design.y, arming);
     local.y_comp = r.y_compensation;
     local.ne = ne;
     local.kdl_gain = kdl_gain;

@@ -17,8 +17,9 @@ std::string cli_usage() {
   return std::string(
              "usage: nldo_contact_study [options]\n"
              "Collision detection and sensorless force estimation on the SCARA of section 5\n"
-             "and the PUMA 560 with drives: the NLDO at the design tool's detection gain and\n"
-             "the generalized-momentum observer at the same contraction per sample, each with\n"
+             "and the PUMA 560 with drives: the NLDO at the design tool's detection gain\n"
+             "Y = y Mbar and the generalized-momentum observer, both at the least gain whose\n"
+             "latency bound for 3x the threshold is within 10 ms, each with\n"
              "the thresholds the design tool derives for it (contact_thresholds.hpp), on the\n"
              "same samples. Free-motion Monte Carlo (payload 0..max, friction 0.5..1 of its\n"
              "bound, +-model error, encoder quantisation, bounded noise, full speed: false\n"
@@ -279,6 +280,14 @@ bool write_outputs(const CliOptions& c, const std::vector<StudyResult>& results)
     const Stats s = stats(r);
     std::fprintf(f, "    {\n      \"arm\": \"%s\",\n      \"y_compensation\": %.6g,\n      \"y_detection\": %.6g,\n",
                  arm_name(r.arm), r.y_compensation, r.y_detection);
+    std::fprintf(f, "      \"detection\": {\"rate\": %.6g, \"rate_least\": %.6g, \"spread\": %.6g, "
+                 "\"spread_scalar\": %.6g, \"coupling\": %.6g, \"q_bar_is_centre\": %s, \"q_bar\": ",
+                 r.detection_rate, r.detection_rate_least, r.detection_spread, r.detection_spread_scalar,
+                 r.detection_coupling, r.detection_q_bar_is_centre ? "true" : "false");
+    vec(f, r.detection_q_bar);
+    std::fprintf(f, ", \"y_matrix\": ");
+    vec(f, r.detection_y_matrix);
+    std::fprintf(f, "},\n");
     std::fprintf(f, "      \"free_runs\": %d, \"impacts\": %d, \"pushes\": %d, \"unstable_runs\": %d,\n", s.free,
                  s.impacts, s.pushes, s.unstable);
     std::fprintf(f, "      \"disturbance_rate\": ");

@@ -126,6 +126,17 @@ TEST(ContactStudyReduced, PumaTargetsThatMustHold) {
   } else {
     EXPECT_EQ(r.estimators, 2);
   }
+  // The detection design (contact_thresholds.hpp): Y = y Mbar symmetric, its modes spread far
+  // less than the scalar gain's (PUMA sigma2/sigma1 = 44), and both estimators' latency bounds
+  // for 3x the threshold within the 10 ms target, the momentum observer's K the same on every
+  // joint (so KDL's one gain is it).
+  ASSERT_EQ(r.detection_y_matrix.size(), 36u);
+  for (int i = 0; i < 6; ++i)
+    for (int j = 0; j < 6; ++j) EXPECT_EQ(r.detection_y_matrix[6 * i + j], r.detection_y_matrix[6 * j + i]);
+  EXPECT_LT(r.detection_spread, 0.25 * r.detection_spread_scalar);
+  EXPECT_GT(r.detection_rate, 0.0);
+  EXPECT_LE(r.detection_rate, r.detection_rate_least * (1.0 + 1e-12));
+  for (int e = 0; e < 2; ++e) EXPECT_LE(r.thresholds[e].latency_bound_3x_s, 0.010 + 1e-12) << cs::estimator_name(e);
   int impacts = 0, pushes = 0;
   for (const cs::RunRecord& run : r.runs) {
     ASSERT_TRUE(run.stable) << "run " << run.index;
@@ -154,8 +165,8 @@ TEST(ContactStudyReduced, PumaTargetsThatMustHold) {
     if (run.contact && run.impact) ++impacts;
     if (run.contact && !run.impact) {
       ++pushes;
-      // The 10 % force target is a measured one (docs/contact-study.md: not met at p95 by the
-      // NLDO on the PUMA); here only that the estimate exists and is finite.
+      // The 10 % force target is a measured one (docs/contact-study.md); here only that the
+      // estimate exists and is finite.
       EXPECT_TRUE(std::isfinite(run.force_error_rel)) << "push " << run.index;
       EXPECT_GE(run.force_error_rel, 0.0) << "push " << run.index;
       if (r.estimators > cs::kKdl) {

@@ -13,9 +13,10 @@
 //    designed gain (PUMA 23.2 I; SCARA 30 I: the paper's 95.8 I diverges with a measured
 //    velocity, contact_study.cpp), u = M^ (qdd_r + Kv e' + Kp e) + N^ - tau_d^;
 //  - estimators, all on (q_m, qd_m, u) of the same sample: the detection NLDO (the design
-//    tool's detection gain, contact_thresholds.hpp) and the momentum observer
-//    (RecursiveChainMomentumModel, K_I = (1 - rho) / T, the same contraction per sample), each
-//    with a CollisionDetector on the thresholds the design tool derives for it;
+//    tool's matrix detection gain Y = y Mbar, contact_thresholds.hpp) and the momentum observer
+//    (RecursiveChainMomentumModel, K_i by the same criterion: the least gains whose latency
+//    bound for 3x the threshold is within the target), each with a CollisionDetector on the
+//    thresholds the design tool derives for it;
 //  - reference: a minimum-jerk move between two random configurations and back (a reversal),
 //    peak speed 0.9 of the design's velocity box on the leading joint, after a hold of the
 //    estimators' arming time.
@@ -43,6 +44,7 @@ const char* arm_name(Arm a);
 inline constexpr int kEstimators = 3;
 inline constexpr int kKdl = 2;
 inline constexpr double kExcessWindowS = 0.02;  // an impact's k: its peak over the first 20 ms
+inline constexpr double kForceWindowS = 0.1;    // a push's estimate: the mean over the last 100 ms (and its baseline)
 const char* estimator_name(int e);
 // True when this build has the KDL column (orocos_kdl found at configure time).
 bool kdl_available();
@@ -124,7 +126,11 @@ struct ThresholdsSummary {  // per estimator, as derived (contact level)
 struct StudyResult {
   Arm arm = Arm::kPuma;
   int dof = 0;
-  double y_compensation = 0, y_detection = 0;
+  double y_compensation = 0, y_detection = 0;  // detection: Y = y_detection Mbar
+  double detection_rate = 0, detection_rate_least = 0;  // certified (used; least found), 1/s
+  double detection_spread = 0, detection_spread_scalar = 0, detection_coupling = 0;
+  bool detection_q_bar_is_centre = false;
+  std::vector<double> detection_q_bar, detection_y_matrix;  // q_bar; Y row-major
   int estimators = 2;    // 3 with the KDL column
   std::string kdl;       // "present", or why the KDL column is absent
   ThresholdsSummary thresholds[kEstimators];
