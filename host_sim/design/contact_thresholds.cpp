@@ -372,7 +372,19 @@ Result<DetectionDesign> design_matrix_detection(const std::vector<std::unique_pt
     d.sl_lmi_solves = cert.solves;
     d.rate_sampled_lmi = cert.rho < 1.0 ? -std::log(cert.rho) / T : 0.0;
     if (!d.sl_valid) return ToolError{"detection design: no contraction certified"};
-    return derive_contact_thresholds(models, spec, b, d, cn);
+    if (final) return derive_contact_thresholds(models, spec, b, d, cn);
+    // The search needs only the latency bound: rho, c and the model gain, formed as
+    // derive_contact_thresholds forms them (its noise part is the costly one).
+    ContactThresholds t;
+    t.period_s = T;
+    t.debounce_samples = c.debounce_samples;
+    t.rho = d.sl_rho;
+    const VectorXd ex = linalg::symmetric_eigenvalues(d.sl_p);
+    t.coupling = std::sqrt(ex(n - 1) / ex(0));
+    const double eps = c.model_error, scale = 1.0 / (1.0 - eps);
+    t.level[0].model_gain = VectorXd::Constant(n, c.margin * eps * scale);
+    t.latency_bound_s = contact_latency_bound(t, c.excess_factor);
+    return t;
   };
   // The least y whose latency bound for excess_factor x the threshold is within the target
   // (bisection on ln y over [1e-3 y_cap, y_cap]; the cap if even it misses the target).
