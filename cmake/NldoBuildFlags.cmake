@@ -11,9 +11,18 @@ set(NLDO_WARNING_FLAGS
   $<$<BOOL:${NLDO_WERROR}>:-Werror>)
 set(NLDO_SANITIZER_COMPILE_FLAGS "")
 set(NLDO_SANITIZER_LINK_FLAGS "")
+# UBSan without three of its checks. On Eigen's expression templates they cost more compile
+# time than all the others together (a check at every reference binding and member access;
+# CONTRIBUTING.md has the measurement), and they add little here:
+#   null       a null dereference is already an ASan SEGV report with its stack;
+#   alignment  the host code does not reinterpret byte buffers (frames and packets are decoded
+#              by shifts), and x86-64 tolerates what the check reports;
+#   vptr       the core has no RTTI and no polymorphic types.
+# What matters for fixed point stays on: signed overflow, shifts, division by zero, float-cast
+# overflow, bounds, bool/enum loads, pointer overflow, object size, unreachable/return.
 if(NLDO_SANITIZE)
-  set(NLDO_SANITIZER_COMPILE_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=undefined
-                                   -fno-omit-frame-pointer)
+  set(NLDO_SANITIZER_COMPILE_FLAGS -fsanitize=address,undefined -fno-sanitize=alignment,null,vptr
+                                   -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   set(NLDO_SANITIZER_LINK_FLAGS -fsanitize=address,undefined)
 endif()
 
