@@ -199,67 +199,92 @@ TEST(PhantomPlant, ConservesEnergyWithoutFriction) {
 // ---------------------------------------------------------------------------------------------
 // The study at its defaults (T = 20 s, Table 5 central plant, friction, 0.05 kg payload).
 
-class PhantomStudy : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    for (const PhantomCase c : {PhantomCase::kNone, PhantomCase::kLiuPeng, PhantomCase::kKatsura, PhantomCase::kNldo}) {
-      PhantomOptions o;
-      o.study_case = c;
-      o.keep_log = c == PhantomCase::kNldo;  // the NLDO log is the reference of the scalar tests
-      results_[static_cast<int>(c)] = run_phantom_study(o);
+// ctest runs every test in its own process: the claims on these four runs are one test, one
+// SCOPED_TRACE per claim, so that the four 20 s runs are made once.
+TEST(PhantomStudy, PaperCasesAsMeasured) {
+  PhantomResult results[4];
+  for (const PhantomCase c : {PhantomCase::kNone, PhantomCase::kLiuPeng, PhantomCase::kKatsura, PhantomCase::kNldo}) {
+    PhantomOptions o;
+    o.study_case = c;
+    o.keep_log = c == PhantomCase::kNldo;  // the NLDO log is the reference of the scalar claims
+    results[static_cast<int>(c)] = run_phantom_study(o);
+  }
+  const auto result = [&results](PhantomCase c) -> const PhantomResult& { return results[static_cast<int>(c)]; };
+  {
+    SCOPED_TRACE("AllCasesStableAndInsideTheSampledDataLimit");
+    for (const PhantomResult& r : results) {
+      EXPECT_TRUE(r.stable) << case_name(r.study_case) << ": " << r.message;
+      EXPECT_EQ(r.samples, 20001u);  // 0 <= t <= 20 s at 1 kHz
+      EXPECT_EQ(r.faulted_steps, 0u);
+      EXPECT_EQ(r.fallback_solves, 0u);
     }
+    // dt lambda_max(Y M^-1): NLDO 1e-3 * 0.02 / alpha6 (alpha6 < M11 >= 4.1e-3 on the path),
+    // Liu & Peng 1e-3 * 1, Katsura 1e-3 * 100. All far below 2.
+    EXPECT_NEAR(result(PhantomCase::kNldo).dt_lambda_max, 1e-3 * 0.02 / 1.92e-3, 1e-9);
+    EXPECT_NEAR(result(PhantomCase::kLiuPeng).dt_lambda_max, 1e-3, 1e-12);
+    EXPECT_NEAR(result(PhantomCase::kKatsura).dt_lambda_max, 0.1, 1e-12);
+    EXPECT_GT(result(PhantomCase::kNone).min_plant_m11, 4.0e-3);
   }
-  static void TearDownTestSuite() {
-    for (auto& r : results_) r = PhantomResult{};
+  {
+    SCOPED_TRACE("ProposedTracksBetterThanNoDob");
+    // Table 6's claim, measured here: 0.217 vs 0.424 rad (joint 1), 0.303 vs 0.354 (joint 3).
+    const PhantomResult& none = result(PhantomCase::kNone);
+    const PhantomResult& nl = result(PhantomCase::kNldo);
+    for (int j = 0; j < 2; ++j) EXPECT_LT(nl.rms_position(j), none.rms_position(j)) << "joint " << (j ? 3 : 1);
+    // Without a DOB the soft CTC (Kp M^ = 7e-3 / 2.7e-3 N.m/rad) never beats the 2.5e-3 N.m
+    // break-away friction: both joints stay stuck at q = 0 and the error is the reference's own
+    // RMS, A / sqrt(2) (to 1e-3 relative: the RMS over 20001 samples of a sine of 4 or 5 periods).
+    EXPECT_NEAR(none.rms_position(0), 0.6 / std::sqrt(2.0), 1e-3 * 0.6);
+    EXPECT_NEAR(none.rms_position(1), 0.5 / std::sqrt(2.0), 1e-3 * 0.5);
+    EXPECT_GT(none.stuck_fraction[0], 0.999);
   }
-  static const PhantomResult& result(PhantomCase c) { return results_[static_cast<int>(c)]; }
-  static PhantomResult results_[4];
-};
-PhantomResult PhantomStudy::results_[4];
-
-TEST_F(PhantomStudy, AllCasesStableAndInsideTheSampledDataLimit) {
-  for (const PhantomResult& r : results_) {
-    EXPECT_TRUE(r.stable) << case_name(r.study_case) << ": " << r.message;
-    EXPECT_EQ(r.samples, 20001u);  // 0 <= t <= 20 s at 1 kHz
-    EXPECT_EQ(r.faulted_steps, 0u);
-    EXPECT_EQ(r.fallback_solves, 0u);
+  {
+    SCOPED_TRACE("DisturbanceTrackingRankingAsMeasured");
+    const PhantomResult& lp = result(PhantomCase::kLiuPeng);
+    const PhantomResult& ka = result(PhantomCase::kKatsura);
+    const PhantomResult& nl = result(PhantomCase::kNldo);
+    // The paper's ranking against Liu & Peng holds (1.02e-3 vs 1.46e-3, 8.0e-4 vs 9.0e-4 N.m):
+    // L = I is a 1 rad/s observer, the NLDO's L = Y M^-1 is 3.8-10.4 /s.
+    for (int j = 0; j < 2; ++j) EXPECT_LT(nl.rms_disturbance(j), lp.rms_disturbance(j)) << "joint " << (j ? 3 : 1);
+    // Against Katsura it does NOT (the paper: 5.52e-3 < 1.44e-2, 1.00e-2 < 2.02e-2). Measured
+    // here 9.6e-4 < 1.02e-3 and 2.9e-4 < 8.0e-4: with L = g I = 100 /s the conventional DOB is
+    // 10-25x faster than the NLDO's Y = 0.02 (designed for a guaranteed rate beta = 1 /s), and the
+    // disturbance here (stick-slip friction, the payload along the path) varies faster than the
+    // NLDO follows. Asserted as measured, so that a change of the ranking is noticed.
+    for (int j = 0; j < 2; ++j) EXPECT_LT(ka.rms_disturbance(j), nl.rms_disturbance(j)) << "joint " << (j ? 3 : 1);
+    // Katsura with the model's N^ also tracks the position best of all four.
+    for (int j = 0; j < 2; ++j) EXPECT_LT(ka.rms_position(j), nl.rms_position(j));
   }
-  // dt lambda_max(Y M^-1): NLDO 1e-3 * 0.02 / alpha6 (alpha6 < M11 >= 4.1e-3 on the path),
-  // Liu & Peng 1e-3 * 1, Katsura 1e-3 * 100. All far below 2.
-  EXPECT_NEAR(result(PhantomCase::kNldo).dt_lambda_max, 1e-3 * 0.02 / 1.92e-3, 1e-9);
-  EXPECT_NEAR(result(PhantomCase::kLiuPeng).dt_lambda_max, 1e-3, 1e-12);
-  EXPECT_NEAR(result(PhantomCase::kKatsura).dt_lambda_max, 0.1, 1e-12);
-  EXPECT_GT(result(PhantomCase::kNone).min_plant_m11, 4.0e-3);
-}
+  {
+    SCOPED_TRACE("FixedPointAndFloatAgreeWithDouble");
+    const PhantomResult& dbl = result(PhantomCase::kNldo);
+    ASSERT_EQ(dbl.log.size(), 20001u);
+    PhantomOptions o;
+    o.study_case = PhantomCase::kNldo;
+    o.scalar = ScalarKind::kFixed;
+    const PhantomResult q = run_phantom_study(o);
+    ASSERT_TRUE(q.stable) << q.message;
+    EXPECT_EQ(q.saturations, 0u);
+    EXPECT_EQ(q.divisions_by_zero, 0u);
+    const Agreement aq = agreement(q, dbl);
+    std::printf("Q%d.%d NLDO: max |tau^ - double| = %.2e N.m, RMS position %.2f%% / %.2f%%\n", 31 - kFixedFracBits,
+                kFixedFracBits, aq.max_tau_hat_diff, 100 * aq.rms_position_rel(0), 100 * aq.rms_position_rel(1));
+    // The closed loops differ (each scalar drives its own plant), so stick-slip events can shift
+    // by a substep; the RMS values must still agree to 2 % (measured 0.3 %), and tau_d^ to a tenth
+    // of the break-away friction F_s = 2.5e-3 N.m (measured 4.7e-5 N.m = ~100 LSB).
+    for (int j = 0; j < 2; ++j) {
+      EXPECT_LT(aq.rms_position_rel(j), 0.02);
+      EXPECT_LT(aq.rms_disturbance_rel(j), 0.02);
+    }
+    EXPECT_LT(aq.max_tau_hat_diff, 2.5e-4);
+    EXPECT_GT(aq.max_tau_hat_diff, 0.0);  // really fixed point
 
-TEST_F(PhantomStudy, ProposedTracksBetterThanNoDob) {
-  // Table 6's claim, measured here: 0.217 vs 0.424 rad (joint 1), 0.303 vs 0.354 (joint 3).
-  const PhantomResult& none = result(PhantomCase::kNone);
-  const PhantomResult& nl = result(PhantomCase::kNldo);
-  for (int j = 0; j < 2; ++j) EXPECT_LT(nl.rms_position(j), none.rms_position(j)) << "joint " << (j ? 3 : 1);
-  // Without a DOB the soft CTC (Kp M^ = 7e-3 / 2.7e-3 N.m/rad) never beats the 2.5e-3 N.m
-  // break-away friction: both joints stay stuck at q = 0 and the error is the reference's own
-  // RMS, A / sqrt(2) (to 1e-3 relative: the RMS over 20001 samples of a sine of 4 or 5 periods).
-  EXPECT_NEAR(none.rms_position(0), 0.6 / std::sqrt(2.0), 1e-3 * 0.6);
-  EXPECT_NEAR(none.rms_position(1), 0.5 / std::sqrt(2.0), 1e-3 * 0.5);
-  EXPECT_GT(none.stuck_fraction[0], 0.999);
-}
-
-TEST_F(PhantomStudy, DisturbanceTrackingRankingAsMeasured) {
-  const PhantomResult& lp = result(PhantomCase::kLiuPeng);
-  const PhantomResult& ka = result(PhantomCase::kKatsura);
-  const PhantomResult& nl = result(PhantomCase::kNldo);
-  // The paper's ranking against Liu & Peng holds (1.02e-3 vs 1.46e-3, 8.0e-4 vs 9.0e-4 N.m):
-  // L = I is a 1 rad/s observer, the NLDO's L = Y M^-1 is 3.8-10.4 /s.
-  for (int j = 0; j < 2; ++j) EXPECT_LT(nl.rms_disturbance(j), lp.rms_disturbance(j)) << "joint " << (j ? 3 : 1);
-  // Against Katsura it does NOT (the paper: 5.52e-3 < 1.44e-2, 1.00e-2 < 2.02e-2). Measured
-  // here 9.6e-4 < 1.02e-3 and 2.9e-4 < 8.0e-4: with L = g I = 100 /s the conventional DOB is
-  // 10-25x faster than the NLDO's Y = 0.02 (designed for a guaranteed rate beta = 1 /s), and the
-  // disturbance here (stick-slip friction, the payload along the path) varies faster than the
-  // NLDO follows. Asserted as measured, so that a change of the ranking is noticed.
-  for (int j = 0; j < 2; ++j) EXPECT_LT(ka.rms_disturbance(j), nl.rms_disturbance(j)) << "joint " << (j ? 3 : 1);
-  // Katsura with the model's N^ also tracks the position best of all four.
-  for (int j = 0; j < 2; ++j) EXPECT_LT(ka.rms_position(j), nl.rms_position(j));
+    o.scalar = ScalarKind::kFloat;
+    const PhantomResult f = run_phantom_study(o);
+    ASSERT_TRUE(f.stable) << f.message;
+    // float: 24-bit mantissa, relative 6e-8 on tau ~ 0.07 -> ~4e-9 per rounding; measured 1.3e-8.
+    EXPECT_LT(agreement(f, dbl).max_tau_hat_diff, 1e-6);
+  }
 }
 
 TEST(PhantomStudyChoices, KatsuraWithZeroNhatDoubleCountsGravity) {
@@ -326,36 +351,6 @@ TEST(PhantomStudyDeterminism, SameSeedSameDigestOtherSeedOtherPlant) {
               return o;
             }()).digest,
             a.digest);
-}
-
-TEST_F(PhantomStudy, FixedPointAndFloatAgreeWithDouble) {
-  const PhantomResult& dbl = result(PhantomCase::kNldo);
-  ASSERT_EQ(dbl.log.size(), 20001u);
-  PhantomOptions o;
-  o.study_case = PhantomCase::kNldo;
-  o.scalar = ScalarKind::kFixed;
-  const PhantomResult q = run_phantom_study(o);
-  ASSERT_TRUE(q.stable) << q.message;
-  EXPECT_EQ(q.saturations, 0u);
-  EXPECT_EQ(q.divisions_by_zero, 0u);
-  const Agreement aq = agreement(q, dbl);
-  std::printf("Q%d.%d NLDO: max |tau^ - double| = %.2e N.m, RMS position %.2f%% / %.2f%%\n", 31 - kFixedFracBits,
-              kFixedFracBits, aq.max_tau_hat_diff, 100 * aq.rms_position_rel(0), 100 * aq.rms_position_rel(1));
-  // The closed loops differ (each scalar drives its own plant), so stick-slip events can shift
-  // by a substep; the RMS values must still agree to 2 % (measured 0.3 %), and tau_d^ to a tenth
-  // of the break-away friction F_s = 2.5e-3 N.m (measured 4.7e-5 N.m = ~100 LSB).
-  for (int j = 0; j < 2; ++j) {
-    EXPECT_LT(aq.rms_position_rel(j), 0.02);
-    EXPECT_LT(aq.rms_disturbance_rel(j), 0.02);
-  }
-  EXPECT_LT(aq.max_tau_hat_diff, 2.5e-4);
-  EXPECT_GT(aq.max_tau_hat_diff, 0.0);  // really fixed point
-
-  o.scalar = ScalarKind::kFloat;
-  const PhantomResult f = run_phantom_study(o);
-  ASSERT_TRUE(f.stable) << f.message;
-  // float: 24-bit mantissa, relative 6e-8 on tau ~ 0.07 -> ~4e-9 per rounding; measured 1.3e-8.
-  EXPECT_LT(agreement(f, dbl).max_tau_hat_diff, 1e-6);
 }
 
 TEST(PhantomStudyFixed, Q24SaturatesOnTheInverseInertia) {

@@ -19,71 +19,69 @@ namespace nldo::sim {
 namespace {
 
 // The three cases at the paper's settings (T = 10 s: the RMS is defined over 0 <= t <= T and
-// the ranking is a property of that manoeuvre, so these are not shortened), run once.
-class ScaraStudy : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    for (const StudyCase c : {StudyCase::kNone, StudyCase::kLiuPeng, StudyCase::kNldo}) {
-      StudyOptions o;
-      o.study_case = c;
-      o.keep_log = false;
-      results_[static_cast<int>(c)] = run_scara_study(o);
+// the ranking is a property of that manoeuvre, so these are not shortened), run once: ctest runs
+// every test in its own process, so the claims on these runs are one test, one SCOPED_TRACE per
+// claim, rather than four tests that would each repeat the three 10 s runs.
+TEST(ScaraStudy, PaperCasesAsMeasured) {
+  StudyResult results[3];
+  for (const StudyCase c : {StudyCase::kNone, StudyCase::kLiuPeng, StudyCase::kNldo}) {
+    StudyOptions o;
+    o.study_case = c;
+    o.keep_log = false;
+    results[static_cast<int>(c)] = run_scara_study(o);
+  }
+  const auto result = [&results](StudyCase c) -> const StudyResult& { return results[static_cast<int>(c)]; };
+  {
+    SCOPED_TRACE("AllThreeCasesStableWithPaperGainAt1kHz");
+    // Y = 95.8 I: dt * y / sigma1 = 1e-3 * 95.8 / 0.0574 = 1.67 < 2 (errata): stable.
+    for (int c = 0; c < 3; ++c) {
+      const StudyResult& r = results[c];
+      EXPECT_TRUE(r.stable) << case_name(r.study_case) << ": " << r.message;
+      EXPECT_EQ(r.samples, 10001u);  // 0 <= t <= 10 s at 1 ms
+      EXPECT_EQ(r.faulted_steps, 0u);
+      EXPECT_EQ(r.fallback_solves, 0u);
     }
   }
-  static const StudyResult& result(StudyCase c) { return results_[static_cast<int>(c)]; }
-  static StudyResult results_[3];
-};
-StudyResult ScaraStudy::results_[3];
-
-TEST_F(ScaraStudy, AllThreeCasesStableWithPaperGainAt1kHz) {
-  // Y = 95.8 I: dt * y / sigma1 = 1e-3 * 95.8 / 0.0574 = 1.67 < 2 (errata): stable.
-  for (int c = 0; c < 3; ++c) {
-    const StudyResult& r = results_[c];
-    EXPECT_TRUE(r.stable) << case_name(r.study_case) << ": " << r.message;
-    EXPECT_EQ(r.samples, 10001u);  // 0 <= t <= 10 s at 1 ms
-    EXPECT_EQ(r.faulted_steps, 0u);
-    EXPECT_EQ(r.fallback_solves, 0u);
+  {
+    SCOPED_TRACE("NoDobIsFarWorseThanEitherObserver");
+    const StudyResult& none = result(StudyCase::kNone);
+    for (const StudyCase c : {StudyCase::kLiuPeng, StudyCase::kNldo}) {
+      const StudyResult& r = result(c);
+      // "Far worse": the paper's smallest no-DOB / DOB ratio is 2.5 (joint 1, 9.11e-2 / 3.70e-2).
+      // A factor 2.5 per joint is therefore what the paper claims; measured here it is >= 4.
+      for (int j = 0; j < 4; ++j)
+        EXPECT_GT(none.rms_position(j), 2.5 * r.rms_position(j)) << case_name(c) << " joint " << j + 1;
+    }
   }
-}
-
-TEST_F(ScaraStudy, NoDobIsFarWorseThanEitherObserver) {
-  const StudyResult& none = result(StudyCase::kNone);
-  for (const StudyCase c : {StudyCase::kLiuPeng, StudyCase::kNldo}) {
-    const StudyResult& r = result(c);
-    // "Far worse": the paper's smallest no-DOB / DOB ratio is 2.5 (joint 1, 9.11e-2 / 3.70e-2).
-    // A factor 2.5 per joint is therefore what the paper claims; measured here it is >= 4.
-    for (int j = 0; j < 4; ++j)
-      EXPECT_GT(none.rms_position(j), 2.5 * r.rms_position(j)) << case_name(c) << " joint " << j + 1;
+  {
+    SCOPED_TRACE("NoDobJoints2And4NeverBreakAwayAsInThePaper");
+    // Without a DOB the CTC's joint-2 and joint-4 torques stay below F_s (2.8, 0.7 N.m), so the
+    // joints stick for the whole manoeuvre and the RMS error is that of the reference itself
+    // (q = 0). That is what the paper's 2.38e-1 and 3.29e-1 show; within 5 % (joint 2 in the
+    // paper did creep slightly, its friction handling is not stated).
+    const StudyResult& none = result(StudyCase::kNone);
+    EXPECT_EQ(none.stuck_fraction[1], 1.0);
+    EXPECT_EQ(none.stuck_fraction[3], 1.0);
+    EXPECT_NEAR(none.rms_position(1), 2.38e-1, 0.05 * 2.38e-1);
+    EXPECT_NEAR(none.rms_position(3), 3.29e-1, 0.05 * 3.29e-1);
   }
-}
-
-TEST_F(ScaraStudy, NoDobJoints2And4NeverBreakAwayAsInThePaper) {
-  // Without a DOB the CTC's joint-2 and joint-4 torques stay below F_s (2.8, 0.7 N.m), so the
-  // joints stick for the whole manoeuvre and the RMS error is that of the reference itself
-  // (q = 0). That is what the paper's 2.38e-1 and 3.29e-1 show; within 5 % (joint 2 in the
-  // paper did creep slightly, its friction handling is not stated).
-  const StudyResult& none = result(StudyCase::kNone);
-  EXPECT_EQ(none.stuck_fraction[1], 1.0);
-  EXPECT_EQ(none.stuck_fraction[3], 1.0);
-  EXPECT_NEAR(none.rms_position(1), 2.38e-1, 0.05 * 2.38e-1);
-  EXPECT_NEAR(none.rms_position(3), 3.29e-1, 0.05 * 3.29e-1);
-}
-
-TEST_F(ScaraStudy, ProposedNldoAtLeastAsGoodAsLiuPeng) {
-  const StudyResult& lp = result(StudyCase::kLiuPeng);
-  const StudyResult& nl = result(StudyCase::kNldo);
-  // Position (Table 3) on the coupled joints 1, 2, 4, where M^ = M matters (Liu & Peng's
-  // constant diagonal M^ ignores the off-diagonal terms): the paper's ordering, strictly.
-  for (const int j : {0, 1, 3}) EXPECT_LT(nl.rms_position(j), lp.rms_position(j)) << "joint " << j + 1;
-  // Joint 3 (decoupled, M33 = p4 = 6 constant): Liu & Peng's K3 = 23.95 is a faster observer
-  // than the NLDO's y / p4 = 15.97, so it is measured slightly better there (the paper has the
-  // reverse, 4.91e-3 vs 3.89e-3). Bounded: within a factor 2 of each other.
-  EXPECT_LT(nl.rms_position(2), 2.0 * lp.rms_position(2));
-  EXPECT_LT(nl.rms_position.norm(), lp.rms_position.norm());
-  // Disturbance (Table 4): the NLDO is better on joints 1, 2, 4; on joint 3 both are nearly
-  // equal as in the paper (9.63e-2 vs 9.74e-2): within 10 %.
-  for (const int j : {0, 1, 3}) EXPECT_LT(nl.rms_disturbance(j), lp.rms_disturbance(j)) << "joint " << j + 1;
-  EXPECT_NEAR(nl.rms_disturbance(2), lp.rms_disturbance(2), 0.1 * lp.rms_disturbance(2));
+  {
+    SCOPED_TRACE("ProposedNldoAtLeastAsGoodAsLiuPeng");
+    const StudyResult& lp = result(StudyCase::kLiuPeng);
+    const StudyResult& nl = result(StudyCase::kNldo);
+    // Position (Table 3) on the coupled joints 1, 2, 4, where M^ = M matters (Liu & Peng's
+    // constant diagonal M^ ignores the off-diagonal terms): the paper's ordering, strictly.
+    for (const int j : {0, 1, 3}) EXPECT_LT(nl.rms_position(j), lp.rms_position(j)) << "joint " << j + 1;
+    // Joint 3 (decoupled, M33 = p4 = 6 constant): Liu & Peng's K3 = 23.95 is a faster observer
+    // than the NLDO's y / p4 = 15.97, so it is measured slightly better there (the paper has the
+    // reverse, 4.91e-3 vs 3.89e-3). Bounded: within a factor 2 of each other.
+    EXPECT_LT(nl.rms_position(2), 2.0 * lp.rms_position(2));
+    EXPECT_LT(nl.rms_position.norm(), lp.rms_position.norm());
+    // Disturbance (Table 4): the NLDO is better on joints 1, 2, 4; on joint 3 both are nearly
+    // equal as in the paper (9.63e-2 vs 9.74e-2): within 10 %.
+    for (const int j : {0, 1, 3}) EXPECT_LT(nl.rms_disturbance(j), lp.rms_disturbance(j)) << "joint " << j + 1;
+    EXPECT_NEAR(nl.rms_disturbance(2), lp.rms_disturbance(2), 0.1 * lp.rms_disturbance(2));
+  }
 }
 
 StudyOptions short_noisy_run() {
