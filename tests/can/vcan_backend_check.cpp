@@ -171,6 +171,39 @@ void sleep_until(std::uint64_t t_us) {
   clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
 }
 
+// The 1 ms cycle schedule of the runs below. After an emulation stall longer than a period the
+// schedule restarts from now, as the application's cycle runner does: running the missed
+// cycles back to back would give the drive thread (on the same vCPU) no time to answer, and
+// the master would count a drive as silent that only the burst kept from running.
+class CycleSchedule {
+ public:
+  explicit CycleSchedule(std::uint64_t start_us) : next_us_(start_us) {}
+  void wait_next(std::uint64_t now_us) {
+    next_us_ += kPeriodUs;
+    if (now_us > next_us_ + kPeriodUs) {
+      next_us_ = now_us;
+      ++restarts_;
+    }
+    sleep_until(next_us_);
+  }
+  int restarts() const { return restarts_; }
+
+ private:
+  static constexpr std::uint64_t kPeriodUs = 1000;
+  std::uint64_t next_us_;
+  int restarts_ = 0;
+};
+
+// One read drains at most CanMasterLink::kMaxRxBatches batches per interface (the rest counts as
+// rx_backlog): after the drives' lag, read until a read brings nothing new.
+template <class Backend, class State>
+void drain(Backend& b, State& s) {
+  for (std::uint64_t before = ~std::uint64_t{0}; before != b.can_counters().rx_frames;) {
+    before = b.can_counters().rx_frames;
+    b.read(s);
+  }
+}
+
 void backend_run(const char* title, CanMasterConfig c, const char* if0, const char* if1, int cycles, const char* summary_path = nullptr) {
   std::printf("--- %s, %d cycles\n", title, cycles);
   std::snprintf(c.interfaces[0].name, sizeof c.interfaces[0].name, "%s", if0);
@@ -215,8 +248,9 @@ void backend_run(const char* title, CanMasterConfig c, const char* if0, const ch
   cmd.enable_mask = 0xF;
   int ok = 0, stale = 0, timeouts = 0, other = 0;
   const std::uint64_t t0 = b->now_us();
+  CycleSchedule schedule(t0);
   for (int k = 0; k < cycles; ++k) {
-    sleep_until(t0 + 1000u * static_cast<std::uint64_t>(k + 1));
+    schedule.wait_next(b->now_us());
     const HalStatus r = b->read(s);
     if (r == HalStatus::kOk) {
       ++ok;
@@ -234,13 +268,14 @@ void backend_run(const char* title, CanMasterConfig c, const char* if0, const ch
   // the loop by tens of SYNCs (a CI run: 40 behind after a 50 ms wait); 1 s is the stall this
   // host was measured to inflict (toolchain/vcan-vm/README.md).
   sleep_until(b->now_us() + 1000000);
-  b->read(s);
+  drain(*b, s);
   dt->join();
   const CanCounters& cc = b->can_counters();
   std::uint32_t tpdos_sent = 0;
   for (const Drive& d : dt->drive) tpdos_sent += d.tpdos_sent;
-  std::printf("  %.3f s for %d cycles (%.1f us average period); reads ok %d, all-stale timeouts %d, other %d, stale joint-samples %d\n",
-              seconds, cycles, 1e6 * seconds / cycles, ok, timeouts, other, stale);
+  std::printf("  %.3f s for %d cycles (%.1f us average period, schedule restarted after %d stalls); reads ok %d, "
+              "all-stale timeouts %d, other %d, stale joint-samples %d\n",
+              seconds, cycles, 1e6 * seconds / cycles, schedule.restarts(), ok, timeouts, other, stale);
   std::printf("  master: tx %" PRIu64 ", rx %" PRIu64 " frames (%.0f frames/s); TPDOs sent by the drives %u, decoded %" PRIu64
               "; unknown %" PRIu64 ", wrong length %" PRIu64 ", kernel rx drops %" PRIu64 ", fault %s\n",
               cc.tx_frames, cc.rx_frames, static_cast<double>(cc.tx_frames + cc.rx_frames) / seconds, tpdos_sent, cc.tpdos,
@@ -304,10 +339,10 @@ void fault_run(CanMasterConfig c, const char* if0) {
   Backend::State s;
   Backend::Command cmd;
   cmd.enable_mask = 0xF;
-  const std::uint64_t t0 = b->now_us();
+  CycleSchedule schedule(b->now_us());
   int fault_cycle = -1;
   for (int k = 0; k < 1000 && fault_cycle < 0; ++k) {
-    sleep_until(t0 + 1000u * static_cast<std::uint64_t>(k + 1));
+    schedule.wait_next(b->now_us());
     if (k == 100) dt->drive[2].silent = true;
     if (b->read(s) == HalStatus::kDeviceFault) fault_cycle = k;
     b->write(cmd);
@@ -319,8 +354,9 @@ void fault_run(CanMasterConfig c, const char* if0) {
   }
   sleep_until(b->now_us() + 50000);
   dt->join();
-  std::printf("  fault %s on drives[%d] at cycle %d (silence from cycle 100, limit 20 missed cycles)\n", to_string(b->fault()),
-              b->fault_drive(), fault_cycle);
+  std::printf("  fault %s on drives[%d] at cycle %d (silence from cycle 100, limit 20 missed cycles; schedule restarted "
+              "after %d stalls)\n",
+              to_string(b->fault()), b->fault_drive(), fault_cycle, schedule.restarts());
   check(b->fault() == CanFault::kTpdoTimeout && b->fault_drive() == 2, "a silent drive is detected as kTpdoTimeout on that drive");
   check(fault_cycle >= 115 && fault_cycle <= 130, "detected after about max_missed_cycles (+ the SYNCs in flight)");
   check(dt->drive[0].quick_stops_seen > 0 && dt->drive[0].torque_permille == 0, "the other drives got quick stop and zero torque");
