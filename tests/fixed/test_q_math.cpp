@@ -7,6 +7,7 @@
 // at F = 30, which is the slack added to every bound below.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -164,6 +165,51 @@ void check_sin_cos(std::int64_t stride, std::int64_t window, bool print) {
 TEST(QMathSinCos, Q16FullRange) { check_sin_cos<16>(4093, 4000, true); }
 TEST(QMathSinCos, Q29FullRange) { check_sin_cos<29>(4093, 4000, true); }
 TEST(QMathSinCos, Q30FullRange) { check_sin_cos<30>(4093, 4000, true); }
+
+// sincos_fast: bit-identical to sincos wherever it answers, and its Q32 kernels within the
+// derived kSinCosQ32ErrorBound (q_math.hpp) of the exact sin and cos of the reduced angle
+// (long double reference: its error is < 1e-9 units of 2^-32). The dense sweep covers every
+// Q<F> angle in [-8, 8] rad (F = 20: the chain's format), the strided one the whole int32 range.
+template <int F>
+void check_sincos_fast(std::int64_t lo, std::int64_t hi, std::int64_t stride) {
+  std::int64_t mismatches = 0, near_tie = 0, count = 0;
+  long double worst_q32 = 0.0L;
+  for (std::int64_t r = lo; r <= hi; r += stride) {
+    const auto raw = static_cast<std::int32_t>(r);
+    const Q<F> x = Q<F>::from_raw(raw);
+    const nldo::fixed::SinCos<F> fast = sincos_fast(x);
+    const nldo::fixed::SinCos<F> full = sincos(x);
+    mismatches += (fast.sin != full.sin || fast.cos != full.cos) ? 1 : 0;
+    const detail::ReducedTurns t = detail::split_turns(detail::angle_to_turns<F>(raw));
+    const detail::SinCosQ32 k = detail::sincos_q32(t.magnitude);
+    const long double theta = static_cast<long double>(t.magnitude) * 2.0L * kPi / pow2l(64);
+    worst_q32 = std::max(worst_q32, std::fabs(static_cast<long double>(k.sin) -
+                                              std::sin(theta) * pow2l(32)));
+    worst_q32 = std::max(worst_q32, std::fabs(static_cast<long double>(k.cos) -
+                                              std::cos(theta) * pow2l(32)));
+    near_tie += (detail::near_rounding_tie<F>(k.sin) || detail::near_rounding_tie<F>(k.cos)) ? 1 : 0;
+    ++count;
+  }
+  EXPECT_EQ(mismatches, 0) << "Q" << F;
+  EXPECT_LE(worst_q32, static_cast<long double>(detail::kSinCosQ32ErrorBound) + 1e-6L) << "Q" << F;
+  if (F <= 16 || F > 24) return;  // F > 24: sincos itself
+  EXPECT_GT(near_tie, 0) << "Q" << F << ": the fallback to sincos is exercised";
+  std::printf("Q%d sincos_fast over %lld inputs: equal to sincos, Q32 kernel error %.3Lf of %u "
+              "units, %.3f %% fall back\n",
+              F, static_cast<long long>(count), worst_q32, detail::kSinCosQ32ErrorBound,
+              100.0 * static_cast<double>(near_tie) / static_cast<double>(count));
+}
+
+TEST(QMathSinCosFast, Q20DenseAndFullRange) {
+  check_sincos_fast<20>(-(std::int64_t{8} << 20), std::int64_t{8} << 20, 3);
+  check_sincos_fast<20>(INT32_MIN, INT32_MAX, 65521);
+}
+TEST(QMathSinCosFast, OtherFormatsFullRange) {
+  check_sincos_fast<16>(INT32_MIN, INT32_MAX, 65521);
+  check_sincos_fast<24>(INT32_MIN, INT32_MAX, 65521);
+  check_sincos_fast<1>(INT32_MIN, INT32_MAX, 65521);
+  check_sincos_fast<30>(INT32_MIN, INT32_MAX, 65521);  // F > 24: sincos itself
+}
 
 template <int... Fs>
 void check_sin_cos_formats(std::integer_sequence<int, Fs...>) {

@@ -88,16 +88,25 @@ struct ReducedAngle {
   bool negative;
   std::uint64_t theta_q62;
 };
-constexpr ReducedAngle reduce_turns(std::uint64_t turns) noexcept {
+// The same split with theta still in turns: theta = magnitude * 2*pi / 2^64 rad, magnitude <= 2^61.
+struct ReducedTurns {
+  unsigned quadrant;
+  bool negative;
+  std::uint64_t magnitude;
+};
+constexpr ReducedTurns split_turns(std::uint64_t turns) noexcept {
   constexpr std::uint64_t kEighthTurn = std::uint64_t{1} << 61;
   const std::uint64_t shifted = turns + kEighthTurn;  // wraps mod one turn
   const std::uint64_t offset = shifted & (kOneQ62 - 1U);  // [0, 1/4 turn)
   const bool negative = offset < kEighthTurn;
   // |offset - 1/8 turn| <= 2^61
   const std::uint64_t magnitude = negative ? kEighthTurn - offset : offset - kEighthTurn;
+  return ReducedTurns{static_cast<unsigned>(shifted >> 62), negative, magnitude};
+}
+constexpr ReducedAngle reduce_turns(std::uint64_t turns) noexcept {
+  const ReducedTurns r = split_turns(turns);
   // theta = magnitude * 2*pi / 2^64 rad, so theta * 2^62 = magnitude * (pi/2).
-  return ReducedAngle{static_cast<unsigned>(shifted >> 62), negative,
-                      mul_shift62(magnitude, kPiQ61)};
+  return ReducedAngle{r.quadrant, r.negative, mul_shift62(r.magnitude, kPiQ61)};
 }
 
 // Taylor series on [0, pi/4] in Q62 (unsigned Horner: every bracket stays positive because
@@ -267,6 +276,94 @@ constexpr SinCos<F> sincos(Q<F> x) noexcept {
   const bool cos_negative = odd ? ((a.quadrant == 1) != a.negative) : (a.quadrant == 2);
   return SinCos<F>{detail::q62_to_q<F>(odd ? c : s, sin_negative),
                    detail::q62_to_q<F>(odd ? s : c, cos_negative)};
+}
+
+namespace detail {
+
+// The short kernels of sincos_fast: Q32 (2^32 = 1.0), one 32x32->64 multiply per product.
+constexpr std::uint32_t mulhi32(std::uint32_t a, std::uint32_t b) noexcept {
+  return static_cast<std::uint32_t>((std::uint64_t{a} * b) >> 32);
+}
+constexpr std::uint32_t inverse_factorial_q32(int k) noexcept {
+  std::uint64_t factorial = 1;
+  for (int i = 2; i <= k; ++i) factorial *= static_cast<std::uint64_t>(i);
+  return static_cast<std::uint32_t>(((std::uint64_t{1} << 32) + factorial / 2) / factorial);
+}
+// (pi/2) * 2^31 rounded to nearest, from pi * 2^61.
+constexpr std::uint32_t kHalfPiQ31 = static_cast<std::uint32_t>((kPiQ61 + (1ULL << 30)) >> 31);
+
+// |error| of sincos_q32 against the exact sin and cos of theta = magnitude * 2*pi / 2^64, in
+// units of 2^-32. Derivation (each floor < 1 unit, each coefficient within 0.5, z < 0.62):
+// theta in Q32 is within 3.1 (m30's truncation pi/2, the constant 0.5, the floor 1), so
+// z = theta^2 within 5.9; the Horner brackets c - z * p accumulate 1.5 + 0.62 e_p (+ the z error
+// times p): the sine's bracket P = 1/6 - ... within 3.5 (truncation after x^11: 0.06), the
+// cosine's 1/2 - ... within 3.7 (+ 0.8 truncation after x^10); then z * P within 4.2 and
+// theta * (z * P) within 4.6, so sin within 3.1 + 4.6 = 7.7, and 1 - z * (1/2 - ...) within
+// 1 + 5.9 / 2 + 0.62 * 4.5 = 6.8. tests/fixed/test_q_math.cpp measures it against long double.
+constexpr std::uint32_t kSinCosQ32ErrorBound = 8;
+// The Q62 kernels of sincos are within 2.1e-14 rad (< 1e-4 units of 2^-32) of the same exact
+// values; a Q32 magnitude farther than kSinCosQ32ErrorBound + 1 from a rounding tie of Q<F>
+// therefore rounds as the Q62 one does.
+constexpr std::uint32_t kSinCosQ32TieMargin = kSinCosQ32ErrorBound + 1;
+
+struct SinCosQ32 {
+  std::uint64_t sin, cos;  // magnitudes, 2^32 = 1.0 (cos 0 = 2^32 exactly)
+};
+constexpr SinCosQ32 sincos_q32(std::uint64_t magnitude) noexcept {
+  const std::uint32_t m30 = static_cast<std::uint32_t>(magnitude >> 30);  // <= 2^31
+  const std::uint32_t t =
+      static_cast<std::uint32_t>((std::uint64_t{m30} * kHalfPiQ31) >> 31);  // theta, < 0.79
+  const std::uint32_t z = mulhi32(t, t);
+  constexpr std::uint32_t c3 = inverse_factorial_q32(3), c5 = inverse_factorial_q32(5),
+                          c7 = inverse_factorial_q32(7), c9 = inverse_factorial_q32(9),
+                          c11 = inverse_factorial_q32(11);
+  constexpr std::uint32_t c2 = inverse_factorial_q32(2), c4 = inverse_factorial_q32(4),
+                          c6 = inverse_factorial_q32(6), c8 = inverse_factorial_q32(8),
+                          c10 = inverse_factorial_q32(10);
+  // Unsigned Horner as in the Q62 kernels: every bracket stays positive.
+  const std::uint32_t ps = c3 - mulhi32(z, c5 - mulhi32(z, c7 - mulhi32(z, c9 - mulhi32(z, c11))));
+  const std::uint32_t pc = c2 - mulhi32(z, c4 - mulhi32(z, c6 - mulhi32(z, c8 - mulhi32(z, c10))));
+  return SinCosQ32{std::uint64_t{t} - mulhi32(t, mulhi32(z, ps)),
+                   (std::uint64_t{1} << 32) - mulhi32(z, pc)};
+}
+
+// A Q32 magnitude within kSinCosQ32TieMargin of a tie of rounding to Q<F>.
+template <int F>
+constexpr bool near_rounding_tie(std::uint64_t magnitude_q32) noexcept {
+  constexpr std::uint32_t kMask = (std::uint32_t{1} << (32 - F)) - 1U;
+  constexpr std::uint32_t kHalf = std::uint32_t{1} << (31 - F);
+  const std::uint32_t rem = static_cast<std::uint32_t>(magnitude_q32) & kMask;
+  return rem + kSinCosQ32TieMargin - kHalf <= 2U * kSinCosQ32TieMargin;
+}
+template <int F>
+constexpr Q<F> q32_to_q(std::uint64_t magnitude, bool negative) noexcept {
+  const std::int32_t rounded = static_cast<std::int32_t>(
+      (magnitude + (std::uint64_t{1} << (31 - F))) >> (32 - F));  // <= 2^F
+  return Q<F>::from_raw(negative ? -rounded : rounded);
+}
+
+}  // namespace detail
+
+// Bit-identical to sincos(x), cheaper for F <= 24: the short Q32 kernels above (11 32-bit
+// multiplies for the pair, after the same exact reduction) give both magnitudes within 2^-29;
+// when either lies within that (plus the Q62 kernels' error) of a rounding tie of Q<F>, which
+// happens for about 2 * 9 / 2^(32-F) of the inputs (0.4 % each at F = 20), the result is
+// sincos(x) itself. Otherwise both round as the Q62 values do.
+template <int F>
+constexpr SinCos<F> sincos_fast(Q<F> x) noexcept {
+  if constexpr (F > 24) {
+    return sincos(x);
+  } else {
+    const detail::ReducedTurns a = detail::split_turns(detail::angle_to_turns<F>(x.raw()));
+    const detail::SinCosQ32 k = detail::sincos_q32(a.magnitude);
+    if (detail::near_rounding_tie<F>(k.sin) || detail::near_rounding_tie<F>(k.cos))
+      return sincos(x);
+    const bool odd = (a.quadrant & 1U) != 0;
+    const bool sin_negative = odd ? (a.quadrant == 3) : ((a.quadrant == 2) != a.negative);
+    const bool cos_negative = odd ? ((a.quadrant == 1) != a.negative) : (a.quadrant == 2);
+    return SinCos<F>{detail::q32_to_q<F>(odd ? k.cos : k.sin, sin_negative),
+                     detail::q32_to_q<F>(odd ? k.sin : k.cos, cos_negative)};
+  }
 }
 
 // Angle of (x, y) in [-pi, pi] rad. CORDIC vectoring in int64: the point is scaled by a power

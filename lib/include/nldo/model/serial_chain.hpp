@@ -31,6 +31,8 @@
 #pragma once
 
 #include <cstdint>
+#include <type_traits>
+#include <utility>
 
 #include "nldo/core/fused.hpp"
 #include "nldo/core/scalar.hpp"
@@ -221,6 +223,24 @@ inline SinCosPair<double> constant_sin_cos(double x) {
     case 1: return {k.cos, -k.sin};
     case 2: return {-k.sin, -k.cos};
     default: return {-k.cos, k.sin};
+  }
+}
+
+// sin and cos of a joint angle: nldo::sin_cos, or the scalar's own sincos_fast found by ADL
+// where it has one (Q: nldo/fixed/q_math.hpp, bit-identical to its sincos and cheaper).
+template <class S, class = void>
+struct has_sincos_fast : std::false_type {};
+template <class S>
+struct has_sincos_fast<S, std::void_t<decltype(sincos_fast(std::declval<S>()))>>
+    : std::true_type {};
+
+template <class S>
+inline SinCosPair<S> joint_sin_cos(S x) {
+  if constexpr (has_sincos_fast<S>::value) {
+    const auto sc = sincos_fast(x);
+    return {sc.sin, sc.cos};
+  } else {
+    return sin_cos(x);
   }
 }
 
@@ -432,7 +452,7 @@ class SerialChain {
       const Joint& j = joints_[i];
       if (j.type == JointType::kRevolute) {
         const Scalar theta = j.theta0 + signed_by(j, q(i));
-        const SinCosPair<Scalar> t = sin_cos(theta);  // deterministic across targets
+        const SinCosPair<Scalar> t = detail::joint_sin_cos(theta);  // the same on every target
         d.cos_theta[i] = t.cos;
         d.sin_theta[i] = t.sin;
         d.origin[i] = j.origin0;
