@@ -211,42 +211,46 @@ Detector g_detector;
 Loop g_loop(g_backend, g_controller, &g_supervisor);
 }  // namespace nldo::fw::app
 
-int main() {
+// The configuration (double-precision descriptions, converted once) in its own frame, which
+// the 1 kHz loop below does not stack on.
+static __attribute__((noinline)) int configure() {
   int failures = 0;
-  Reference ref;
-  for (int i = 0; i < kDof; ++i) ref.q(i) = nldo::from_double<Scalar>(kSetPoint[i]);
-
   if (!g_supervisor.configure(detector_config()).ok()) ++failures;
   if (!g_detector.configure(detector_config()).ok()) ++failures;
   typename Loop::Config loop_config;
   if (g_loop.configure(loop_config, controller_config()) != nldo::fw::LoopError::kNone) ++failures;
   if (g_loop.request_enable() != nldo::fw::LoopError::kNone) ++failures;
+  return failures;
+}
 
 #if defined(NLDO_FW_PACED_1KHZ)
-  constexpr std::uint32_t kReload = NLDO_FW_CORE_CLOCK_HZ / 1000u - 1u;
-  const bool timed = nldo_fw_start_systick(kReload);
-#else
-  const bool timed = nldo_fw_start_systick(0x00FFFFFFu);
+constexpr std::uint32_t kReload = NLDO_FW_CORE_CLOCK_HZ / 1000u - 1u;
 #endif
-  const std::uint32_t calibration = timed ? nldo_fw_calibration_ticks(1000000u) : 0u;
-#if defined(NLDO_FW_CMSDK_WATCHDOG)
-  if (!nldo_fw_watchdog_start(kWatchdogTimeoutTicks)) ++failures;
-  g_last_kick_ticks = nldo_fw_ticks();
-#endif
-  // Cost of one nldo_fw_ticks() pair, averaged (subtracted from the means by the report).
-  std::uint32_t overhead_sum = 0;
-  for (int k = 0; k < rec::kRecordedSamples; ++k) {
-    const std::uint32_t a = nldo_fw_ticks();
-    const std::uint32_t b = nldo_fw_ticks();
-    overhead_sum += b - a;
-  }
 
-  // --- the firmware loop on the recorded sequence ---
+// What the two phases of the run measure; each phase is a function of its own, so the frames
+// of its locals (records, step outputs, detector events) do not stack on the other's.
+struct Run {
+  int failures = 0;
   Digest digest;
   Digest detector_digest;  // the supervisor's event of each cycle (at most one is kept per cycle)
   TickStats cycle_ticks;
-  [[maybe_unused]] std::uint32_t overruns = 0;
-  [[maybe_unused]] std::uint32_t period_ticks_max = 0;  // paced: ticks from the period start to cycle end
+  std::uint32_t overruns = 0;
+  std::uint32_t period_ticks_max = 0;  // paced: ticks from the period start to cycle end
+  Digest step_digest;
+  Digest direct_detector_digest;  // the same selection from the detector stepped alone
+  TickStats step_ticks;
+  TickStats detect_ticks;
+  std::uint32_t detector_events = 0;
+};
+
+static __attribute__((noinline)) void run_loop(const Reference& ref, Run& run) {
+  // --- the firmware loop on the recorded sequence ---
+  int& failures = run.failures;
+  Digest& digest = run.digest;
+  Digest& detector_digest = run.detector_digest;
+  TickStats& cycle_ticks = run.cycle_ticks;
+  [[maybe_unused]] std::uint32_t& overruns = run.overruns;
+  [[maybe_unused]] std::uint32_t& period_ticks_max = run.period_ticks_max;
   [[maybe_unused]] std::uint32_t seen = nldo_fw_systick_interrupts();
   typename Loop::Record record;
   for (int k = 0; k < rec::kRecordedSamples; ++k) {
@@ -286,13 +290,16 @@ int main() {
   }
   if (g_loop.telemetry().dropped() != 0u) ++failures;
   if (g_loop.counters().running_cycles != static_cast<std::uint32_t>(rec::kRecordedSamples)) ++failures;
+}
 
+static __attribute__((noinline)) void run_direct(const Reference& ref, Run& run) {
   // --- the same control step called directly (the cost of JointController::step alone) ---
-  Digest step_digest;
-  Digest direct_detector_digest;  // the same selection from the detector stepped alone
-  TickStats step_ticks;
-  TickStats detect_ticks;
-  std::uint32_t detector_events = 0;
+  int& failures = run.failures;
+  Digest& step_digest = run.step_digest;
+  Digest& direct_detector_digest = run.direct_detector_digest;
+  TickStats& step_ticks = run.step_ticks;
+  TickStats& detect_ticks = run.detect_ticks;
+  std::uint32_t& detector_events = run.detector_events;
   g_controller.reset();
   for (int k = 0; k < rec::kRecordedSamples; ++k) {
     Vector q, qd;
@@ -324,6 +331,45 @@ int main() {
       direct_detector_digest.add_event(e.sample, e.kind, e.level, e.joint, e.isolated_link, e.value, e.threshold);
     }
   }
+}
+
+int main() {
+  Run run;
+  int& failures = run.failures;
+  failures = configure();
+  Reference ref;
+  for (int i = 0; i < kDof; ++i) ref.q(i) = nldo::from_double<Scalar>(kSetPoint[i]);
+
+#if defined(NLDO_FW_PACED_1KHZ)
+  const bool timed = nldo_fw_start_systick(kReload);
+#else
+  const bool timed = nldo_fw_start_systick(0x00FFFFFFu);
+#endif
+  const std::uint32_t calibration = timed ? nldo_fw_calibration_ticks(1000000u) : 0u;
+#if defined(NLDO_FW_CMSDK_WATCHDOG)
+  if (!nldo_fw_watchdog_start(kWatchdogTimeoutTicks)) ++failures;
+  g_last_kick_ticks = nldo_fw_ticks();
+#endif
+  // Cost of one nldo_fw_ticks() pair, averaged (subtracted from the means by the report).
+  std::uint32_t overhead_sum = 0;
+  for (int k = 0; k < rec::kRecordedSamples; ++k) {
+    const std::uint32_t a = nldo_fw_ticks();
+    const std::uint32_t b = nldo_fw_ticks();
+    overhead_sum += b - a;
+  }
+
+  run_loop(ref, run);
+  run_direct(ref, run);
+  const Digest& digest = run.digest;
+  const Digest& detector_digest = run.detector_digest;
+  const Digest& step_digest = run.step_digest;
+  const Digest& direct_detector_digest = run.direct_detector_digest;
+  const TickStats& cycle_ticks = run.cycle_ticks;
+  const TickStats& step_ticks = run.step_ticks;
+  const TickStats& detect_ticks = run.detect_ticks;
+  const std::uint32_t detector_events = run.detector_events;
+  [[maybe_unused]] const std::uint32_t overruns = run.overruns;
+  [[maybe_unused]] const std::uint32_t period_ticks_max = run.period_ticks_max;
   if (direct_detector_digest.state != detector_digest.state) ++failures;
   if (detector_events == 0u) ++failures;  // the thresholds must make the comparison non-empty
   if (step_digest.state != digest.state) ++failures;
