@@ -147,9 +147,27 @@ class Q {
   constexpr Q operator+() const noexcept { return *this; }
 
   // |a*b| <= 2^62 fits int64; one 32x32->64 multiply (SMULL on Cortex-M), no division.
+  // Rounded as round_shift_right does (to nearest, ties away from zero), without a branch on
+  // the sign: floor((p + 2^(F-1) - [p < 0]) / 2^F) is that rounding for either sign of p, and
+  // in 32-bit words the bias enters the low word and its carry the high word. The rounded value
+  // fits int32 iff the biased product lies in [-2^(31+F), 2^(31+F)), one compare of the high
+  // word; outside, saturate_slow gets the product (the rounded value's sign) and counts it.
   NLDO_Q_INLINE friend constexpr Q operator*(Q a, Q b) noexcept {
     const std::int64_t product = std::int64_t{a.raw_} * std::int64_t{b.raw_};
-    return saturate(detail::round_shift_right(product, FracBits));
+    const std::uint64_t wrapped = static_cast<std::uint64_t>(product);
+    const std::uint32_t lo = static_cast<std::uint32_t>(wrapped);
+    const std::uint32_t hi = static_cast<std::uint32_t>(wrapped >> 32);
+    const std::uint32_t bias = (std::uint32_t{1} << (FracBits - 1)) - (hi >> 31);
+    const std::uint32_t biased_lo = lo + bias;
+    const std::uint32_t biased_hi = hi + (biased_lo < bias ? 1U : 0U);
+    if (static_cast<std::uint32_t>(biased_hi + (std::uint32_t{1} << (FracBits - 1))) >=
+        (std::uint32_t{1} << FracBits))
+      return saturate_slow(product);
+    // In range: bits F..F+31 of the biased product are the result's two's complement bits.
+    const std::uint32_t bits = (biased_lo >> FracBits) | (biased_hi << (32 - FracBits));
+    return from_raw(static_cast<std::int32_t>(
+        bits >= (std::uint32_t{1} << 31) ? static_cast<std::int64_t>(bits) - (std::int64_t{1} << 32)
+                                         : static_cast<std::int64_t>(bits)));
   }
 
   // Uses one 64-bit unsigned division (a library call on Cortex-M).
