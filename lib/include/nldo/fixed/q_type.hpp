@@ -137,13 +137,24 @@ class Q {
   }
 
   // --- arithmetic (exact in int64, then rounded as documented above, then saturated) ---
+  // Sums and differences in 32 bits: the exact result is out of the int32 range iff the
+  // 32-bit operation overflows (one flag test on a Cortex-M); the cold path forms it in int64.
   NLDO_Q_INLINE friend constexpr Q operator+(Q a, Q b) noexcept {
-    return saturate(std::int64_t{a.raw_} + std::int64_t{b.raw_});
+    std::int32_t sum = 0;
+    if (__builtin_add_overflow(a.raw_, b.raw_, &sum))
+      return saturate_slow(std::int64_t{a.raw_} + std::int64_t{b.raw_});
+    return from_raw(sum);
   }
   NLDO_Q_INLINE friend constexpr Q operator-(Q a, Q b) noexcept {
-    return saturate(std::int64_t{a.raw_} - std::int64_t{b.raw_});
+    std::int32_t difference = 0;
+    if (__builtin_sub_overflow(a.raw_, b.raw_, &difference))
+      return saturate_slow(std::int64_t{a.raw_} - std::int64_t{b.raw_});
+    return from_raw(difference);
   }
-  NLDO_Q_INLINE constexpr Q operator-() const noexcept { return saturate(-std::int64_t{raw_}); }
+  NLDO_Q_INLINE constexpr Q operator-() const noexcept {
+    if (raw_ == INT32_MIN) return saturate_slow(-std::int64_t{raw_});
+    return from_raw(-raw_);
+  }
   constexpr Q operator+() const noexcept { return *this; }
 
   // |a*b| <= 2^62 fits int64; one 32x32->64 multiply (SMULL on Cortex-M), no division.
