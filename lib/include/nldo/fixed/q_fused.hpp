@@ -41,13 +41,19 @@ __attribute__((noinline, cold)) Q<F> saturate_fused_slow(std::int64_t p0, std::i
   return Q<F>::saturate_slow(positive ? INT64_MAX : INT64_MIN);
 }
 
-// Round the exact sum p0 + p1 + p2 (given modulo 2^64 as `wrapped`) to Q<F>, once, to nearest
-// with ties away from zero, in unsigned arithmetic (two's complement words, nothing shifted is
-// signed): floor((w + 2^(F-1) - [w < 0]) / 2^F) is round(w / 2^F) with ties away from zero for
-// either sign of w. The result fits int32 iff that biased sum lies in [-2^(31+F), 2^(31+F)).
+// Round the exact sum of up to three terms (given modulo 2^64 as `wrapped`) to Q<F>, once, to
+// nearest with ties away from zero, in unsigned arithmetic (two's complement words, nothing
+// shifted is signed): floor((w + 2^(F-1) - [w < 0]) / 2^F) is round(w / 2^F) with ties away
+// from zero for either sign of w. The result fits int32 iff that biased sum lies in
+// [-2^(31+F), 2^(31+F)). Out of range the caller forms the terms again in its cold branch and
+// saturates: the hot path keeps no product apart from the sum (each can be a multiply-
+// accumulate) and stores nothing for the slow path.
+struct FusedRound {
+  bool in_range;
+  std::int32_t raw;
+};
 template <int F>
-NLDO_Q_INLINE constexpr Q<F> round_fused(std::uint64_t wrapped, std::int64_t p0, std::int64_t p1,
-                                         std::int64_t p2) noexcept {
+NLDO_Q_INLINE constexpr FusedRound round_fused(std::uint64_t wrapped) noexcept {
   // In 32-bit words (what a Cortex-M computes with): the bias enters the low word, the carry
   // the high word, and 2^(31+F) is 2^(F-1) in the high word.
   const std::uint32_t lo = static_cast<std::uint32_t>(wrapped);
@@ -55,15 +61,14 @@ NLDO_Q_INLINE constexpr Q<F> round_fused(std::uint64_t wrapped, std::int64_t p0,
   const std::uint32_t bias = (std::uint32_t{1} << (F - 1)) - (hi >> 31);
   const std::uint32_t biased_lo = lo + bias;
   const std::uint32_t biased_hi = hi + (biased_lo < bias ? 1U : 0U);
-  if (static_cast<std::uint32_t>(biased_hi + (std::uint32_t{1} << (F - 1))) >=
-      (std::uint32_t{1} << F))
-    return saturate_fused_slow<F>(p0, p1, p2);
   // In range: bits F..F+31 of the biased sum are the result's two's complement bits.
   const std::uint32_t bits = (biased_lo >> F) | (biased_hi << (32 - F));
   const std::int64_t value = bits >= (std::uint32_t{1} << 31)
                                  ? static_cast<std::int64_t>(bits) - (std::int64_t{1} << 32)
                                  : static_cast<std::int64_t>(bits);
-  return Q<F>::from_raw(static_cast<std::int32_t>(value));
+  return FusedRound{static_cast<std::uint32_t>(biased_hi + (std::uint32_t{1} << (F - 1))) <
+                        (std::uint32_t{1} << F),
+                    static_cast<std::int32_t>(value)};
 }
 
 template <int F>
@@ -82,39 +87,45 @@ NLDO_Q_INLINE constexpr std::uint64_t wrap(std::int64_t v) noexcept {
 
 template <int F>
 NLDO_Q_INLINE constexpr Q<F> mul_add(Q<F> a, Q<F> b, Q<F> c, Q<F> d) noexcept {
-  const std::int64_t p0 = detail::product(a, b), p1 = detail::product(c, d);
-  return detail::round_fused<F>(detail::wrap(p0) + detail::wrap(p1), p0, p1, 0);
+  using namespace detail;
+  const FusedRound r = round_fused<F>(wrap(product(a, b)) + wrap(product(c, d)));
+  if (__builtin_expect(!r.in_range, 0)) return saturate_fused_slow<F>(product(a, b), product(c, d), 0);
+  return Q<F>::from_raw(r.raw);
 }
 template <int F>
 NLDO_Q_INLINE constexpr Q<F> mul_sub(Q<F> a, Q<F> b, Q<F> c, Q<F> d) noexcept {
-  const std::int64_t p0 = detail::product(a, b), p1 = detail::product(c, d);
-  return detail::round_fused<F>(detail::wrap(p0) - detail::wrap(p1), p0, -p1, 0);
+  using namespace detail;
+  const FusedRound r = round_fused<F>(wrap(product(a, b)) - wrap(product(c, d)));
+  if (__builtin_expect(!r.in_range, 0)) return saturate_fused_slow<F>(product(a, b), -product(c, d), 0);
+  return Q<F>::from_raw(r.raw);
 }
 template <int F>
 NLDO_Q_INLINE constexpr Q<F> mul_add3(Q<F> a, Q<F> b, Q<F> c, Q<F> d, Q<F> e, Q<F> f) noexcept {
-  const std::int64_t p0 = detail::product(a, b), p1 = detail::product(c, d),
-                     p2 = detail::product(e, f);
-  return detail::round_fused<F>(detail::wrap(p0) + detail::wrap(p1) + detail::wrap(p2), p0, p1, p2);
+  using namespace detail;
+  const FusedRound r = round_fused<F>(wrap(product(a, b)) + wrap(product(c, d)) + wrap(product(e, f)));
+  if (__builtin_expect(!r.in_range, 0)) return saturate_fused_slow<F>(product(a, b), product(c, d), product(e, f));
+  return Q<F>::from_raw(r.raw);
 }
 template <int F>
 NLDO_Q_INLINE constexpr Q<F> add_mul_add(Q<F> s, Q<F> a, Q<F> b, Q<F> c, Q<F> d) noexcept {
-  const std::int64_t p0 = detail::widened(s), p1 = detail::product(a, b),
-                     p2 = detail::product(c, d);
-  return detail::round_fused<F>(detail::wrap(p0) + detail::wrap(p1) + detail::wrap(p2), p0, p1, p2);
+  using namespace detail;
+  const FusedRound r = round_fused<F>(wrap(widened(s)) + wrap(product(a, b)) + wrap(product(c, d)));
+  if (__builtin_expect(!r.in_range, 0)) return saturate_fused_slow<F>(widened(s), product(a, b), product(c, d));
+  return Q<F>::from_raw(r.raw);
 }
 template <int F>
 NLDO_Q_INLINE constexpr Q<F> add_mul_sub(Q<F> s, Q<F> a, Q<F> b, Q<F> c, Q<F> d) noexcept {
-  const std::int64_t p0 = detail::widened(s), p1 = detail::product(a, b),
-                     p2 = detail::product(c, d);
-  return detail::round_fused<F>(detail::wrap(p0) + detail::wrap(p1) - detail::wrap(p2), p0, p1,
-                                -p2);
+  using namespace detail;
+  const FusedRound r = round_fused<F>(wrap(widened(s)) + wrap(product(a, b)) - wrap(product(c, d)));
+  if (__builtin_expect(!r.in_range, 0)) return saturate_fused_slow<F>(widened(s), product(a, b), -product(c, d));
+  return Q<F>::from_raw(r.raw);
 }
 template <int F>
 NLDO_Q_INLINE constexpr Q<F> sub_mul_add(Q<F> s, Q<F> a, Q<F> b, Q<F> c, Q<F> d) noexcept {
-  const std::int64_t p0 = detail::widened(s), p1 = detail::product(a, b),
-                     p2 = detail::product(c, d);
-  return detail::round_fused<F>(detail::wrap(p0) - detail::wrap(p1) + detail::wrap(p2), p0, -p1,
-                                p2);
+  using namespace detail;
+  const FusedRound r = round_fused<F>(wrap(widened(s)) - wrap(product(a, b)) + wrap(product(c, d)));
+  if (__builtin_expect(!r.in_range, 0)) return saturate_fused_slow<F>(widened(s), -product(a, b), product(c, d));
+  return Q<F>::from_raw(r.raw);
 }
 
 template <int F>
