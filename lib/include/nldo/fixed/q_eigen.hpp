@@ -138,5 +138,28 @@ struct cast_impl<nldo::fixed::Q<FromF>, nldo::fixed::Q<ToF>> {
   }
 };
 
+// Fixed-size storage of Q leaves its coefficients unset on default construction, as Eigen's
+// storage of float and double does (Eigen documents a default-constructed matrix as
+// uninitialised, and the scalar-generic code never reads one before writing it). Eigen's own
+// plain_array default-constructs each element, and Q's constructor zeroes: a memset per
+// temporary on the 1 kHz path, overwritten at once. One specialisation per alignment Eigen
+// selects (each more specialised than Eigen's, so no ambiguity); the union keeps the array's
+// elements unconstructed, and Q is trivially copyable and destructible, so copies are plain.
+#define NLDO_Q_PLAIN_ARRAY(ALIGNMENT, ALIGNAS)                                          \
+  template <int F, int Size, int MatrixOrArrayOptions>                                   \
+  struct plain_array<nldo::fixed::Q<F>, Size, MatrixOrArrayOptions, ALIGNMENT> {         \
+    union {                                                                              \
+      ALIGNAS nldo::fixed::Q<F> array[Size];                                             \
+    };                                                                                   \
+    EIGEN_DEVICE_FUNC plain_array() {}                                                   \
+    EIGEN_DEVICE_FUNC plain_array(constructor_without_unaligned_array_assert) {}         \
+  };
+NLDO_Q_PLAIN_ARRAY(0, )
+NLDO_Q_PLAIN_ARRAY(8, alignas(8))
+NLDO_Q_PLAIN_ARRAY(16, alignas(16))
+NLDO_Q_PLAIN_ARRAY(32, alignas(32))
+NLDO_Q_PLAIN_ARRAY(64, alignas(64))
+#undef NLDO_Q_PLAIN_ARRAY
+
 }  // namespace internal
 }  // namespace Eigen
