@@ -46,8 +46,8 @@ __attribute__((noinline, cold)) Q<F> saturate_fused_slow(std::int64_t p0, std::i
 // shifted is signed): floor((w + 2^(F-1) - [w < 0]) / 2^F) is round(w / 2^F) with ties away
 // from zero for either sign of w. The result fits int32 iff that biased sum lies in
 // [-2^(31+F), 2^(31+F)). Out of range the caller forms the terms again in its cold branch and
-// saturates: the hot path keeps no product apart from the sum (each can be a multiply-
-// accumulate) and stores nothing for the slow path.
+// saturates: the hot path keeps no product live apart from the sum and stores nothing for the
+// slow path.
 struct FusedRound {
   bool in_range;
   std::int32_t raw;
