@@ -78,6 +78,8 @@ class QErrorBound {
   constexpr QErrorBound() = default;
   // Small integers (Scalar(0), Scalar(1)) are exact in every Q format.
   constexpr QErrorBound(int v) : lo_(v), hi_(v) {}  // NOLINT(google-explicit-constructor)
+  // Eigen's fixed-size 2-vector forms its coefficients from an Index in product evaluators.
+  constexpr QErrorBound(long v) : lo_(static_cast<double>(v)), hi_(static_cast<double>(v)) {}  // NOLINT
   // A constant converted to Q<F>: its exact rounding error (ties away from zero, as Q does).
   explicit QErrorBound(double v) : lo_(v), hi_(v) {
     const double lsb = detail::g_q_error_bound_context.lsb;
@@ -127,6 +129,11 @@ class QErrorBound {
     return make(lo, hi, err + 0.5 * detail::g_q_error_bound_context.lsb);
   }
   friend bool operator>(const QErrorBound& a, const QErrorBound& b) { return a.lo_ - a.err_ > b.hi_ + b.err_; }
+  // For a structure test on entries that are copies of one formed value (the SCARA solver's
+  // pattern check): true when interval and error are the same.
+  friend bool operator==(const QErrorBound& a, const QErrorBound& b) {
+    return a.lo_ == b.lo_ && a.hi_ == b.hi_ && a.err_ == b.err_;
+  }
   QErrorBound& operator/=(const QErrorBound& b) { return *this = *this / b; }
   QErrorBound& operator+=(const QErrorBound& b) { return *this = *this + b; }
   QErrorBound& operator-=(const QErrorBound& b) { return *this = *this - b; }
