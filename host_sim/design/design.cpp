@@ -537,11 +537,14 @@ Result<FixedPoint> fixed_point_analysis(const Robot& robot, const Spec& s, const
   add("CTC v = qdd_d + Kd e' + Kp e", v.maxCoeff());
   add("CTC M^ v", sigma2 * v.norm());
   add("CTC tau = M^ v + N^", (sigma2 * v.norm() * VectorXd::Ones(n) + b.n_abs_max).maxCoeff());
-  // Q<F>: int32 raw, range +-2^(31-F). Largest F with margin * max_bound < 2^(31-F).
+  // Q<F>: int32 raw, range +-2^(31-F). Largest F with margin * max_bound < 2^(31-F). These norm
+  // bounds decide the format only for a model without the step certificate (the PHANToM); for
+  // a chain or the SCARA they are a comparison.
   const double need = s.fixed_point_margin * f.max_bound;
   int F = static_cast<int>(std::floor(31.0 - std::log2(need)));
   if (std::ldexp(1.0, 31 - F) <= need) --F;
   F = std::min(F, 30);
+  f.observer_frac_bits = F;
   // A refusal names every quantity whose bound alone leaves no fractional bit: margin x bound
   // >= 2^30.
   std::ostringstream margin_os;
@@ -554,16 +557,10 @@ Result<FixedPoint> fixed_point_analysis(const Robot& robot, const Spec& s, const
       list += os.str();
     }
   };
-  if (F < 1) {
-    std::string list;
-    for (const auto& it : f.items) too_large(it.name, it.bound, list);
-    return ToolError{"fixed point: the observer / CTC ranges need more than 30 integer bits (margin " +
-                     margin_text + "x): no Q<F> fits int32: " + list};
-  }
-  f.observer_frac_bits = F;
-  // A serial chain: the certificate of every CRBA / RNEA intermediate over the boxes.
-  f.chain = certify_chain_ranges(robot, s, F);
-  if (f.chain.present) {
+  if (robot.kind == RobotKind::kChain) {
+    // A serial chain: first the certificate of every CRBA / RNEA intermediate over the boxes
+    // (its refusal names the chain's quantity).
+    f.chain = certify_chain_ranges(robot, s, 30);
     if (f.chain.frac_bits < 1) {
       std::string list;
       for (const auto& it : f.chain.items) too_large(it.name, it.bound, list);
@@ -576,7 +573,38 @@ Result<FixedPoint> fixed_point_analysis(const Robot& robot, const Spec& s, const
                        "(margin " + margin_text + "x, range 2^30 at Q<1>): " + list +
                        "; reduce the link masses, inertias or lengths, or the velocity box, or change the units"};
     }
-    F = std::min(F, f.chain.frac_bits);
+  }
+  // The whole step (model, CTC, observer) on intervals (a chain or the SCARA): its F.
+  f.step = certify_step_ranges(robot, s, b, d);
+  if (f.step.present) {
+    if (f.step.frac_bits < 1) {
+      std::string list;
+      if (f.step.unfactored > 0) {
+        std::ostringstream os;
+        os << "the M^ solver's factor is not certified positive definite on " << f.step.unfactored << " of "
+           << f.step.leaves << " sub-boxes";
+        list = os.str();
+      }
+      for (const auto& it : f.step.items) too_large(it.name, it.bound, list);
+      if (list.empty()) {
+        std::ostringstream os;
+        os << "an intermediate of the step <= " << f.step.max_magnitude;
+        list = os.str();
+      }
+      return ToolError{"fixed point: the control step's ranges over the boxes cannot be met in int32 (margin " +
+                       margin_text + "x, range 2^30 at Q<1>): " + list};
+    }
+    F = f.step.frac_bits;
+    if (f.chain.present) {
+      // The chain's own listing at the chosen format (its boxes are coarser: its F is at most F).
+      if (f.chain.frac_bits > F) f.chain = certify_chain_ranges(robot, s, F);
+      F = std::min(F, f.chain.frac_bits);
+    }
+  } else if (F < 1) {
+    std::string list;
+    for (const auto& it : f.items) too_large(it.name, it.bound, list);
+    return ToolError{"fixed point: the observer / CTC ranges need more than 30 integer bits (margin " +
+                     margin_text + "x): no Q<F> fits int32: " + list};
   }
   f.frac_bits = F;
   f.range = std::ldexp(1.0, 31 - F);

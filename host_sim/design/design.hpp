@@ -264,14 +264,30 @@ struct ChainRanges {
 };
 ChainRanges certify_chain_ranges(const Robot& robot, const Spec& spec, int max_frac_bits);
 
+// The whole-step certificate (chain_fixed_point.cpp): nldo::analysis::certify_step, the
+// chain, the computed torque and the observer's update on intervals over the workspace box
+// (3 pieces per joint M^ depends on, each halved min_bisections times and further while the
+// LDL^T is not certified, up to bisections) with qd, tau, z, the references and the tracking
+// errors over their boxes; F is the finest whose range holds margin x every value formed.
+struct StepRanges {
+  bool present = false;   // a SerialChain with the generic LDL^T
+  long boxes = 0, leaves = 0, unfactored = 0;
+  int bisections = 0, min_bisections = 0;
+  int frac_bits = 0;      // 0: no Q<F> of int32 holds the ranges (items are at F = 1)
+  std::vector<ChainRanges::Item> items;  // nldo::analysis::StepQuantity, in that order
+  double max_magnitude = 0;  // every value formed, rounding error included
+};
+StepRanges certify_step_ranges(const Robot& robot, const Spec& spec, const Bounds& b, const Design& d);
+
 struct FixedPoint {
   struct Item { std::string name; double bound; };
-  std::vector<Item> items;
+  std::vector<Item> items;     // norm bounds: decide F only for a model without a step certificate
   double max_bound = 0;
-  int observer_frac_bits = 0;  // the finest F the observer / CTC ranges allow
-  int frac_bits = 0;           // the format: min(observer, chain certificate)
+  int observer_frac_bits = 0;  // the finest F the norm bounds allow
+  int frac_bits = 0;           // the format: the step certificate's (else the norm bounds')
   double range = 0, resolution = 0;
   ChainRanges chain;
+  StepRanges step;
 };
 
 // Designs Y for the spec from the bounds; an error when infeasible.

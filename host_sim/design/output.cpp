@@ -123,10 +123,11 @@ std::string report_text(const Robot& r, const Spec& s, const Bounds& b, const De
   o << "  rates (1/s): continuous certified " << d.rate_certified << ", sampled (W bound) " << d.rate_sampled_data
     << ", sampled (discrete Lyapunov) " << d.rate_sampled_lmi << "\n\n";
   o << "Fixed point (int32 Q<F>, margin " << s.fixed_point_margin << "x):\n";
+  if (f.step.present) o << "  norm bounds (a comparison; the step certificate below decides F):\n";
   for (const auto& it : f.items) o << "  " << std::left << std::setw(44) << it.name << " <= " << it.bound << "\n";
+  if (f.step.present) o << "  the norm bounds would allow Q<" << f.observer_frac_bits << ">\n";
   if (f.chain.present) {
     const double lsb = f.resolution;
-    o << "  observer / CTC ranges allow Q<" << f.observer_frac_bits << ">\n";
     o << "  chain range certificate (CRBA / RNEA on interval + rounding-error scalars over the workspace x\n"
          "  velocity box, " << f.chain.boxes << " sub-boxes): every value formed <= " << f.chain.max_magnitude
       << " -> Q<" << f.chain.frac_bits << "> (with margin " << s.fixed_point_margin << "x)\n";
@@ -140,6 +141,19 @@ std::string report_text(const Robot& r, const Spec& s, const Bounds& b, const De
       << f.chain.mass_matrix_err_lsb * lsb << ", " << f.chain.mass_matrix_err_lsb * lsb / sigma1
       << " of sigma1), N^ <= " << f.chain.nonlinear_effects_err_lsb << " LSB ("
       << f.chain.nonlinear_effects_err_lsb * lsb << " N.m)\n";
+  }
+  if (f.step.present) {
+    const double lsb = f.resolution;
+    o << "  step certificate (the model, the CTC and the observer's update on interval + rounding-error\n"
+         "  scalars; qd, tau, z, qdd_d, e, e' over their boxes; " << f.step.boxes << " sub-boxes, each halved "
+      << f.step.min_bisections << " to " << f.step.bisections << " times: " << f.step.leaves
+      << " analysed): every value formed <= " << f.step.max_magnitude << " -> Q<" << f.step.frac_bits
+      << "> (with margin " << s.fixed_point_margin << "x)\n";
+    o << "    " << std::left << std::setw(40) << "quantity" << std::setw(14) << "bound" << std::setw(10) << "bits"
+      << "LSB / bound\n";
+    for (const auto& it : f.step.items)
+      o << "    " << std::left << std::setw(40) << it.name << std::setw(14) << it.bound << std::setw(10)
+        << (it.bound > 0 ? std::log2(it.bound / lsb) : 0.0) << (it.bound > 0 ? lsb / it.bound : 0.0) << "\n";
   }
   o << "  -> Q<" << f.frac_bits << ">: range +-" << f.range << ", resolution of tau_d^ 2^-" << f.frac_bits
     << " = " << f.resolution << " N.m (N for prismatic joints)\n";
@@ -216,6 +230,17 @@ std::string report_json(const Robot& r, const Spec& s, const Bounds& b, const De
         {"mass_matrix_error_over_sigma1", f.chain.mass_matrix_err_lsb * f.resolution / sigma1},
         {"nonlinear_effects_error_lsb", f.chain.nonlinear_effects_err_lsb},
         {"nonlinear_effects_error", f.chain.nonlinear_effects_err_lsb * f.resolution}};
+  }
+  if (f.step.present) {
+    json si = json::array();
+    for (const auto& it : f.step.items)
+      si.push_back({{"quantity", it.name}, {"bound", it.bound}, {"lsb", f.resolution},
+                    {"bits", it.bound > 0 ? std::log2(it.bound / f.resolution) : 0.0},
+                    {"relative_lsb", it.bound > 0 ? f.resolution / it.bound : 0.0}});
+    j["fixed_point"]["step_certificate"] = {
+        {"frac_bits", f.step.frac_bits}, {"boxes", f.step.boxes}, {"leaves", f.step.leaves},
+        {"min_bisections", f.step.min_bisections}, {"bisections", f.step.bisections},
+        {"max_magnitude", f.step.max_magnitude}, {"items", si}};
   }
   return j.dump(2) + "\n";
 }
