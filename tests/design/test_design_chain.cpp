@@ -1,6 +1,6 @@
-// nldo_design: the chain range certificate in the fixed-point analysis, and the discrete-time
-// (sampled) Lyapunov rate with the design objective that maximises it. Tolerances are argued
-// at each check.
+// nldo_design: the chain range certificate and the whole-step certificate in the fixed-point
+// analysis, and the discrete-time (sampled) Lyapunov rate with the design objective that
+// maximises it. Tolerances are argued at each check.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,10 +10,19 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <type_traits>
+#include <utility>
 
+#include "chain_description.hpp"
 #include "design.hpp"
 #include "linalg.hpp"
 #include "nldo/analysis/chain_certificate.hpp"
+#include "nldo/analysis/step_certificate.hpp"
+#include "nldo/control/computed_torque.hpp"
+#include "nldo/core/ldlt.hpp"
+#include "nldo/fixed.hpp"
+#include "nldo/model/scara.hpp"
+#include "nldo/model/serial_chain.hpp"
 
 using namespace nldo_design;
 
@@ -89,7 +98,10 @@ TEST(DesignChainCertificate, RprListsEveryIntermediateAndUsesTheCertifiedFormat)
   const FixedPoint f = fixed_point_analysis(c.robot, c.spec, c.b, c.d).value();
   ASSERT_TRUE(f.chain.present);
   ASSERT_EQ(f.chain.items.size(), 9u);
-  EXPECT_EQ(f.frac_bits, std::min(f.observer_frac_bits, f.chain.frac_bits));
+  // The format is the step certificate's; the chain's listing is at that format or coarser.
+  ASSERT_TRUE(f.step.present);
+  EXPECT_LE(f.chain.frac_bits, f.step.frac_bits);
+  EXPECT_EQ(f.frac_bits, f.chain.frac_bits);
   // The same certificate computed here from the core: the tool reports exactly its numbers.
   const auto desc = rpr_description(c);
   const nldo::analysis::ChainCertificate cert =
@@ -100,10 +112,10 @@ TEST(DesignChainCertificate, RprListsEveryIntermediateAndUsesTheCertifiedFormat)
   EXPECT_EQ(f.chain.items[8].bound, cert.nonlinear_effects);
   EXPECT_EQ(f.chain.mass_matrix_err_lsb, cert.mass_matrix_err_lsb);
   // The chosen F holds margin x every value formed; the next finer one does not, unless the
-  // observer's own ranges are what stops it.
+  // step certificate is what stops it.
   EXPECT_LT(c.spec.fixed_point_margin * cert.max_magnitude,
             std::ldexp(1.0, 31 - f.chain.frac_bits));
-  if (f.chain.frac_bits < f.observer_frac_bits) {
+  if (f.chain.frac_bits < f.step.frac_bits) {
     const double finer =
         nldo::analysis::certify_chain(desc, f.chain.frac_bits + 1, 3).max_magnitude;
     EXPECT_GE(c.spec.fixed_point_margin * finer, std::ldexp(1.0, 30 - f.chain.frac_bits));
@@ -140,11 +152,22 @@ TEST(DesignChainCertificate, RprListsEveryIntermediateAndUsesTheCertifiedFormat)
     EXPECT_DOUBLE_EQ(it.at("relative_lsb").get<double>(), lsb / it.at("bound").get<double>());
   }
   EXPECT_EQ(cc.at("mass_matrix_error_lsb").get<double>(), f.chain.mass_matrix_err_lsb);
+  const nlohmann::json& sc = j.at("fixed_point").at("step_certificate");
+  EXPECT_EQ(sc.at("frac_bits").get<int>(), f.step.frac_bits);
+  ASSERT_EQ(sc.at("items").size(), static_cast<size_t>(nldo::analysis::kStepQuantities));
+  for (int q = 0; q < nldo::analysis::kStepQuantities; ++q) {
+    const nlohmann::json& it = sc.at("items")[static_cast<size_t>(q)];
+    EXPECT_EQ(it.at("quantity").get<std::string>(), nldo::analysis::step_quantity_name(q));
+    EXPECT_EQ(it.at("bound").get<double>(), f.step.items[static_cast<size_t>(q)].bound);
+    EXPECT_EQ(it.at("lsb").get<double>(), lsb);
+  }
+  EXPECT_NE(out.find("step certificate"), std::string::npos);
+  EXPECT_NE(out.find("back substitution M^-1 w"), std::string::npos);
   EXPECT_EQ(j.at("fixed_point").at("frac_bits").get<int>(), f.frac_bits);
   EXPECT_NE(read(dir + "/rpr.hpp").find("kFracBits = " + std::to_string(f.frac_bits) + ";"),
             std::string::npos);
-  std::printf("R-P-R: observer Q<%d>, chain Q<%d>, max %.4g, M^ err %.3g LSB, N^ err %.3g LSB\n",
-              f.observer_frac_bits, f.chain.frac_bits, f.chain.max_magnitude,
+  std::printf("R-P-R: norm bounds Q<%d>, step Q<%d>, chain max %.4g, M^ err %.3g LSB, N^ err %.3g LSB\n",
+              f.observer_frac_bits, f.step.frac_bits, f.chain.max_magnitude,
               f.chain.mass_matrix_err_lsb, f.chain.nonlinear_effects_err_lsb);
 }
 
@@ -163,6 +186,276 @@ TEST(DesignChainCertificate, ARobotWhoseRangesExceedInt32IsRefusedNamingTheQuant
   EXPECT_EQ(err.find("M^ (CRBA)"), std::string::npos) << err;
   EXPECT_EQ(err.find("link force"), std::string::npos) << err;
   EXPECT_EQ(err.find("observer / CTC ranges need"), std::string::npos) << err;  // not that refusal
+}
+
+// --- the whole-step certificate -----------------------------------------------------------------
+
+namespace sq = nldo::analysis;
+
+// Largest |value| of each named intermediate of the step (sq::StepQuantity) as the firmware
+// forms it in Q<F> (JointController::step, DisturbanceObserver::update with diagonal Y), over a
+// seeded sample of the boxes the certificate covers. Each coordinate is at either end of its
+// interval with probability 1/4 each (linear quantities peak at vertices), else uniform.
+struct Reached {
+  double v[sq::kStepQuantities] = {};
+  std::uint32_t events = 0;  // Q saturations / divisions by zero over the run
+  long samples = 0, solve_mismatches = 0;
+};
+
+template <int F, class Model>
+Reached seeded_run(const Model& model, const Robot& r, const Spec& s, const Design& d, long samples,
+                   std::uint64_t seed) {
+  using Qf = nldo::fixed::Q<F>;
+  constexpr int N = Model::kDof;
+  using V = nldo::Vec<Qf, N>;
+  using Solver = nldo::inertia_solver_t<Model>;
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  // A Q value inside [lo, hi] (the boxes hold the Q samples, as the step's input checks do:
+  // an end rounded outwards is moved in by one LSB).
+  auto draw = [&](double lo, double hi) {
+    const double u = unit(rng);
+    Qf v(u < 0.25 ? lo : u < 0.5 ? hi : lo + (hi - lo) * unit(rng));
+    if (static_cast<double>(v) > hi) v = Qf::from_raw(v.raw() - 1);
+    if (static_cast<double>(v) < lo) v = Qf::from_raw(v.raw() + 1);
+    return v;
+  };
+  Reached out;
+  auto raise = [&out](int q, Qf v) { out.v[q] = std::max(out.v[q], std::fabs(static_cast<double>(v))); };
+  auto raise_all = [&raise](int q, const V& v) {
+    for (int i = 0; i < N; ++i) raise(q, v(i));
+  };
+  V y, dt_y;
+  nldo::control::ComputedTorqueGains<Qf, N> gains;
+  for (int i = 0; i < N; ++i) {
+    y(i) = Qf(d.y(i, i));
+    dt_y(i) = Qf(s.period_s * d.y(i, i));
+    gains.kp(i) = Qf(s.kp(i));
+    gains.kv(i) = Qf(s.kd(i));
+  }
+  typename Model::Data data;
+  nldo::model::DynamicsTerms<Qf, N> terms;
+  const std::uint32_t events_before = nldo::ArithmeticEvents<Qf>::count();
+  for (long k = 0; k < samples; ++k) {
+    V q, qd, tau, tau_d;
+    nldo::control::Reference<Qf, N> ref;
+    for (int i = 0; i < N; ++i) {
+      q(i) = draw(s.q_min(i), s.q_max(i));
+      qd(i) = draw(-s.qd_max(i), s.qd_max(i));
+      tau(i) = draw(-r.tau_max(i), r.tau_max(i));
+      tau_d(i) = draw(-s.disturbance_max(i), s.disturbance_max(i));
+      ref.q(i) = q(i) + draw(-s.e_max(i), s.e_max(i));
+      ref.qd(i) = qd(i) + draw(-s.ed_max(i), s.ed_max(i));
+      ref.qdd(i) = draw(-s.qdd_max(i), s.qdd_max(i));
+    }
+    nldo::model::compute_terms(model, data, q, qd, terms);
+    for (int i = 0; i < N; ++i)
+      for (int j = 0; j < N; ++j) raise(sq::kStepMass, terms.mass(i, j));
+    raise_all(sq::kStepNonlinear, terms.nonlinear);
+    const V accel = ref.qdd + gains.kv.cwiseProduct(ref.qd - qd) + gains.kp.cwiseProduct(ref.q - q);
+    raise_all(sq::kStepCtcAccel, accel);
+    raise_all(sq::kStepCtcMassAccel, V(terms.mass * accel));
+    const V tau_ctc = nldo::control::computed_torque(terms, gains, ref, q, qd);
+    raise_all(sq::kStepCtcTorque, tau_ctc);
+    const V y_qd = y.cwiseProduct(qd);
+    raise_all(sq::kStepYqd, y_qd);
+    const V z = tau_d - y_qd;  // the state whose estimate is tau_d (|tau_d^| <= d)
+    raise_all(sq::kStepState, z);
+    const V tau_hat = z + y_qd;
+    raise_all(sq::kStepEstimate, tau_hat);
+    raise_all(sq::kStepCommand, V(tau_ctc - tau_hat));
+    Solver solver;
+    if (!solver.factor(terms.mass)) continue;  // counted below: the certificate says none fails
+    ++out.samples;
+    const V w = terms.nonlinear - tau - tau_hat;
+    raise_all(sq::kStepResidual, w);
+    V x;
+    solver.solve(w, x);
+    if constexpr (std::is_same_v<Solver, nldo::Ldlt<Qf, N>>) {
+      // Ldlt::solve's stages, in its order (a mismatch with its result is counted).
+      V t = w;
+      for (int i = 0; i < N; ++i) {
+        raise(sq::kStepFactorD, solver.d(i));
+        raise(sq::kStepFactorDInv, solver.d_inv(i));
+        for (int kk = 0; kk < i; ++kk) {
+          raise(sq::kStepFactorL, solver.l(i, kk));
+          t(i) -= solver.l(i, kk) * t(kk);
+          raise(sq::kStepForward, t(i));
+        }
+      }
+      raise_all(sq::kStepForward, t);
+      for (int i = 0; i < N; ++i) t(i) = t(i) * solver.d_inv(i);
+      raise_all(sq::kStepScaled, t);
+      for (int i = N - 1; i >= 0; --i)
+        for (int kk = i + 1; kk < N; ++kk) {
+          t(i) -= solver.l(kk, i) * t(kk);
+          raise(sq::kStepSolve, t(i));
+        }
+      for (int i = 0; i < N; ++i)
+        if (t(i).raw() != x(i).raw()) ++out.solve_mismatches;
+    }
+    raise_all(sq::kStepSolve, x);
+    const V dt_y_x = dt_y.cwiseProduct(x);
+    raise_all(sq::kStepDtYx, dt_y_x);
+    raise_all(sq::kStepStateNext, V(z + dt_y_x));
+  }
+  out.events = nldo::ArithmeticEvents<Qf>::count() - events_before;
+  return out;
+}
+
+// Runs fn(std::integral_constant<int, F>) for the F known at run time, F in [Lo, Hi].
+template <int Lo, int Hi, class Fn>
+bool at_frac_bits(int f, Fn&& fn) {
+  if constexpr (Lo <= Hi) {
+    if (f == Lo) {
+      fn(std::integral_constant<int, Lo>{});
+      return true;
+    }
+    return at_frac_bits<Lo + 1, Hi>(f, fn);
+  }
+  return false;
+}
+
+nldo::model::ScaraLumped scara_lumped(const Robot& r) {
+  nldo::model::ScaraPhysical p;
+  const std::vector<double>& v = r.scara;
+  p.m1 = v[0]; p.m2 = v[1]; p.m3 = v[2]; p.m4 = v[3];
+  p.I1 = v[4]; p.I2 = v[5]; p.I3 = v[6]; p.I4 = v[7];
+  p.a1 = v[8]; p.a2 = v[9]; p.x1 = v[10]; p.x2 = v[11]; p.g = v[12];
+  return nldo::model::lumped(p);
+}
+
+// What a seeded run in the chosen Q<F> reaches is bounded by the certificate, quantity by
+// quantity (the certified bound holds |exact| + rounding error, so a Q value above it is a
+// violation: no tolerance), no sample saturates, and every named quantity the model's solver
+// forms is reached (> 0: the sample is not vacuous).
+void expect_certificate_bounds_the_run(const Case& c, const FixedPoint& f, const Reached& got, long samples) {
+  ASSERT_TRUE(f.step.present);
+  ASSERT_EQ(f.step.items.size(), static_cast<size_t>(sq::kStepQuantities));
+  EXPECT_EQ(f.step.unfactored, 0);
+  EXPECT_LT(c.spec.fixed_point_margin * f.step.max_magnitude, std::ldexp(1.0, 31 - f.step.frac_bits));
+  for (const auto& it : f.step.items) EXPECT_LE(it.bound, f.step.max_magnitude) << it.name;
+  EXPECT_EQ(got.samples, samples);  // the certified factor never fails in the box
+  EXPECT_EQ(got.events, 0u);
+  EXPECT_EQ(got.solve_mismatches, 0);
+  const bool ldlt = c.robot.kind == RobotKind::kChain;
+  for (int q = 0; q < sq::kStepQuantities; ++q) {
+    const bool ldlt_only = q >= sq::kStepFactorL && q <= sq::kStepScaled;
+    const double bound = f.step.items[static_cast<size_t>(q)].bound;
+    EXPECT_LE(got.v[q], bound) << sq::step_quantity_name(q);
+    if (ldlt || !ldlt_only) {
+      EXPECT_GT(got.v[q], 0.0) << sq::step_quantity_name(q);
+    }
+    std::printf("  %-40s certified %-12.6g reached %-12.6g (%.0f %%)\n", sq::step_quantity_name(q), bound,
+                got.v[q], bound > 0 ? 100.0 * got.v[q] / bound : 0.0);
+  }
+}
+
+// The format the PUMA firmware image (firmware/cortex_m/app_config.hpp), the PUMA study
+// (nldo_sim::kFixedFracBits) and the closed-loop tests run in: the tool must certify it (this
+// target does not link the study, so the requirement is restated here).
+constexpr int kPumaFirmwareFracBits = 20;
+
+// The PUMA 560 with drives: the tool's format is the firmware's, certified for the whole step.
+TEST(DesignStepCertificate, PumaStepIsCertifiedInTheFirmwaresFormat) {
+  const Case c = design("puma560.json", "puma560_beta2.json");
+  const FixedPoint f = fixed_point_analysis(c.robot, c.spec, c.b, c.d).value();
+  EXPECT_EQ(f.frac_bits, kPumaFirmwareFracBits);
+  EXPECT_EQ(f.step.frac_bits, f.frac_bits);
+  // The norm bounds (a comparison) would have given a coarser format.
+  EXPECT_LT(f.observer_frac_bits, f.frac_bits);
+  std::printf("PUMA 560: Q<%d> (norm bounds Q<%d>), every value <= %.6g, %ld boxes analysed\n", f.frac_bits,
+              f.observer_frac_bits, f.step.max_magnitude, f.step.leaves);
+  constexpr long kSamples = 20000;
+  const nldo::model::SerialChain<6, nldo::fixed::Q<kPumaFirmwareFracBits>> model(chain_description<6>(c.robot));
+  expect_certificate_bounds_the_run(c, f, seeded_run<kPumaFirmwareFracBits>(model, c.robot, c.spec, c.d, kSamples, 12),
+                                    kSamples);
+}
+
+// The R-P-R arm (its LDL^T) and the SCARA (its closed-form model and solver) in their chosen
+// formats; the run is instantiated for Q<17> .. Q<21> (a format outside fails the test).
+TEST(DesignStepCertificate, RprAndScaraStepsBoundASeededRun) {
+  constexpr long kSamples = 20000;
+  {
+    const Case c = design("rpr_arm.json", "rpr_arm_beta3.json");
+    const FixedPoint f = fixed_point_analysis(c.robot, c.spec, c.b, c.d).value();
+    EXPECT_EQ(f.step.frac_bits, f.frac_bits);
+    std::printf("R-P-R: Q<%d> (norm bounds Q<%d>), every value <= %.6g, %ld boxes analysed\n", f.frac_bits,
+                f.observer_frac_bits, f.step.max_magnitude, f.step.leaves);
+    Reached got;
+    const bool ran = at_frac_bits<17, 21>(f.frac_bits, [&](auto fb) {
+      constexpr int F = decltype(fb)::value;
+      const nldo::model::SerialChain<3, nldo::fixed::Q<F>> model(chain_description<3>(c.robot));
+      got = seeded_run<F>(model, c.robot, c.spec, c.d, kSamples, 13);
+    });
+    ASSERT_TRUE(ran) << "Q<" << f.frac_bits << ">";
+    expect_certificate_bounds_the_run(c, f, got, kSamples);
+  }
+  {
+    const Case c = design("scara.json", "scara_beta6.json");
+    const FixedPoint f = fixed_point_analysis(c.robot, c.spec, c.b, c.d).value();
+    EXPECT_EQ(f.step.frac_bits, f.frac_bits);
+    std::printf("SCARA: Q<%d> (norm bounds Q<%d>), every value <= %.6g, %ld boxes analysed\n", f.frac_bits,
+                f.observer_frac_bits, f.step.max_magnitude, f.step.leaves);
+    Reached got;
+    const bool ran = at_frac_bits<17, 21>(f.frac_bits, [&](auto fb) {
+      constexpr int F = decltype(fb)::value;
+      const nldo::model::Scara<nldo::fixed::Q<F>> model(scara_lumped(c.robot));
+      got = seeded_run<F>(model, c.robot, c.spec, c.d, kSamples, 11);
+    });
+    ASSERT_TRUE(ran) << "Q<" << f.frac_bits << ">";
+    expect_certificate_bounds_the_run(c, f, got, kSamples);
+  }
+}
+
+// The certificate at one format from the core directly: a finer format than the chosen one
+// fails (the chosen F is the finest), and a box whose LDL^T is not certified is counted, not
+// analysed (no bisection allowed: the PUMA's full box fails the interval factor).
+TEST(DesignStepCertificate, TheChosenFormatIsTheFinestAndAnUncertifiedFactorIsCounted) {
+  const Case c = design("rpr_arm.json", "rpr_arm_beta3.json");
+  const FixedPoint f = fixed_point_analysis(c.robot, c.spec, c.b, c.d).value();
+  sq::StepBox<3> box;
+  for (int i = 0; i < 3; ++i) {
+    box.position_min(i) = c.spec.q_min(i);
+    box.position_max(i) = c.spec.q_max(i);
+    box.velocity_max(i) = c.spec.qd_max(i);
+    box.torque_max(i) = c.robot.tau_max(i);
+    box.disturbance_max(i) = c.spec.disturbance_max(i);
+    box.qdd_max(i) = c.spec.qdd_max(i);
+    box.e_max(i) = c.spec.e_max(i);
+    box.ed_max(i) = c.spec.ed_max(i);
+    box.kp(i) = c.spec.kp(i);
+    box.kd(i) = c.spec.kd(i);
+    for (int j = 0; j < 3; ++j) box.y(i, j) = c.d.y(i, j);
+  }
+  box.period_s = c.spec.period_s;
+  Robot boxed = c.robot;
+  boxed.q_min = c.spec.q_min;
+  boxed.q_max = c.spec.q_max;
+  boxed.qd_max = c.spec.qd_max;
+  const auto desc = chain_description<3>(boxed);
+  auto make = [&desc] { return nldo::model::SerialChain<3, sq::QErrorBound>(desc); };
+  sq::StepSplits<3> splits = sq::StepSplits<3>::uniform(1);
+  for (int a : c.b.active) splits.position[a] = 3;
+  for (int i = 0; i < 3; ++i) splits.bisect[i] = splits.position[i] > 1;
+  splits.min_bisections = f.step.min_bisections;
+  splits.bisections = f.step.bisections;
+  const sq::StepCertificate at = sq::certify_step<3>(make, box, f.step.frac_bits, splits);
+  EXPECT_EQ(at.max_magnitude, f.step.max_magnitude);  // the tool reports the core's numbers
+  EXPECT_EQ(at.leaves, f.step.leaves);
+  for (int q = 0; q < sq::kStepQuantities; ++q)
+    EXPECT_EQ(at.bound[q], f.step.items[static_cast<size_t>(q)].bound) << sq::step_quantity_name(q);
+  // The certificate's recorded LDL^T stages are Ldlt::solve's operations (the same intervals).
+  EXPECT_EQ(at.solve_mismatches, 0);
+  const sq::StepCertificate finer = sq::certify_step<3>(make, box, f.step.frac_bits + 1, splits);
+  EXPECT_GE(c.spec.fixed_point_margin * finer.max_magnitude, std::ldexp(1.0, 30 - f.step.frac_bits));
+  // Without bisection the whole position box in one piece: the interval LDL^T cannot certify
+  // the pivots of M^ over it (R-P-R: sigma1 = 0.026 against M^ entries varying by ~4).
+  const sq::StepCertificate whole =
+      sq::certify_step<3>(make, box, f.step.frac_bits, sq::StepSplits<3>::uniform(1));
+  EXPECT_EQ(whole.boxes, 1);
+  EXPECT_EQ(whole.unfactored_boxes, 1);
+  EXPECT_FALSE(whole.fits());
 }
 
 // --- the discrete-time Lyapunov rate -----------------------------------------------------------

@@ -342,7 +342,7 @@ TEST(DesignUrdf, ImportedChainGetsTheChainRangeCertificate) {
   ASSERT_TRUE(f.chain.present);
   EXPECT_EQ(f.chain.boxes, 9);  // 3^2 sub-boxes
   EXPECT_GE(f.chain.frac_bits, 1);
-  EXPECT_EQ(f.frac_bits, std::min(f.observer_frac_bits, f.chain.frac_bits));
+  EXPECT_EQ(f.frac_bits, std::min(f.step.frac_bits, f.chain.frac_bits));
   // The chosen format holds margin x every value the chain forms.
   EXPECT_LT(s.fixed_point_margin * f.chain.max_magnitude, std::ldexp(1.0, 31 - f.chain.frac_bits));
   // Link 1's composite mass is the merged 1.5 kg plus link 2's 0.8 kg (exact in the box).
