@@ -250,8 +250,8 @@ Result<VerifyResult> verify_in_simulation(const std::vector<std::unique_ptr<DynM
 std::string verify_text(const Spec& s, const Design& d, const VerifyResult& v);
 
 // The chain range certificate (chain_fixed_point.cpp): nldo::analysis::certify_chain over the
-// spec's workspace x velocity box, split into splits^N sub-boxes, at the finest Q<F> (F <= the
-// observer's) whose range holds margin x every value the chain's CRBA / RNEA code forms.
+// spec's workspace x velocity box, split into splits^N sub-boxes, at the finest Q<F> (F <=
+// max_frac_bits) whose range holds margin x every value the chain's CRBA / RNEA code forms.
 struct ChainRanges {
   struct Item { std::string name; double bound; };
   bool present = false;  // the robot is a SerialChain
@@ -265,12 +265,12 @@ struct ChainRanges {
 ChainRanges certify_chain_ranges(const Robot& robot, const Spec& spec, int max_frac_bits);
 
 // The whole-step certificate (chain_fixed_point.cpp): nldo::analysis::certify_step, the
-// chain, the computed torque and the observer's update on intervals over the workspace box
+// model, the computed torque and the observer's update on intervals over the workspace box
 // (3 pieces per joint M^ depends on, each halved min_bisections times and further while the
 // LDL^T is not certified, up to bisections) with qd, tau, z, the references and the tracking
 // errors over their boxes; F is the finest whose range holds margin x every value formed.
 struct StepRanges {
-  bool present = false;   // a SerialChain with the generic LDL^T
+  bool present = false;   // a SerialChain (LDL^T) or the SCARA (its closed-form solver)
   long boxes = 0, leaves = 0, unfactored = 0;
   int bisections = 0, min_bisections = 0;
   int frac_bits = 0;      // 0: no Q<F> of int32 holds the ranges (items are at F = 1)
