@@ -236,7 +236,8 @@ void expect_within_bounds(const char* name, const model::ChainDescription<N>& de
 TEST(SerialChainFixed, PumaWithDrivesWithinTheDerivedBound) {
   expect_within_bounds<16>("PUMA+drives", model::puma560_with_drives_description(), 11);
   expect_within_bounds<20>("PUMA+drives", model::puma560_with_drives_description(), 12);
-  // The design tool's format for the whole step (its observer / CTC ranges allow Q<18>).
+  // The coarser format the design tool's norm bounds alone allow (a comparison row of
+  // docs/fixed-point.md; its step certificate gives Q<20>).
   expect_within_bounds<18>("PUMA+drives", model::puma560_with_drives_description(), 17);
 }
 TEST(SerialChainFixed, RprArmWithinTheDerivedBound) {
@@ -246,7 +247,8 @@ TEST(SerialChainFixed, RprArmWithinTheDerivedBound) {
 TEST(SerialChainFixed, ScaraChainWithinTheDerivedBound) {
   expect_within_bounds<16>("SCARA chain", model::scara_chain_description(model::ScaraPhysical{}), 15);
   expect_within_bounds<20>("SCARA chain", model::scara_chain_description(model::ScaraPhysical{}), 16);
-  // The design tool's SCARA format (examples/design_header_step: its observer / CTC ranges).
+  // The format of the norm bounds for the SCARA's closed form (a comparison row of
+  // docs/fixed-point.md).
   expect_within_bounds<17>("SCARA chain", model::scara_chain_description(model::ScaraPhysical{}), 18);
 }
 
