@@ -13,17 +13,28 @@
 //  - reflex hold: the model's gravity alone at the detecting cycle's SYNC (zero on the three
 //    horizontal joints, exactly: 0 per mille), until reset_fault(), whose disable() has every
 //    drive off at the next SYNC.
+//  - reflex back-off: the back-off test's geometry (test_contact_back_off.cpp: the bent arm
+//    swings joint 1 into a stiff wall) behind the CAN emulator: the controller's torque reaches
+//    every drive at every SYNC of the move and the hold after it, the tool ends the configured
+//    distance along f^/|f^| from where it was detected (the SimBackend test's tolerance plus
+//    the position quantisation of the drives), out of contact, the loop still running the
+//    reflex until reset_fault().
 #include <gtest/gtest.h>
+#include <Eigen/SVD>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
 
+#include "nldo/model/scara_chain.hpp"
+#include "nldo_fw/contact_geometry.hpp"
 #include "nldo_fw/contact_reaction.hpp"
 #include "nldo_fw/control_loop.hpp"
 #include "nldo_hal/can/can_backend.hpp"
 #include "nldo_hal/can/drive_scaling.hpp"
 #include "nldo_hal/can/loopback_bus.hpp"
+#include "nldo_sim/can/drive_config.hpp"
 #include "nldo_sim/can/drive_emulator.hpp"
 #include "nldo_sim/can/master_config_bridge.hpp"
 #include "nldo_sim/can/pumped_transport.hpp"
@@ -253,6 +264,358 @@ TEST(CanContactReaction, ReflexHoldIsGravityAloneAtTheDrivesUntilReset) {
   rig->cycle();  // the SYNC after reset_fault()'s zero torque and shutdown
   EXPECT_TRUE(rig->all_drives_off());
   for (int i = 0; i < 4; ++i) EXPECT_EQ(rig->emu->applied_torque(i), 0.0) << i;
+}
+
+// ---- The back-off reflex over CAN ---------------------------------------------------------------
+// The geometry of test_contact_back_off.cpp: from the bent arm (q2 = pi/2) joint 1 swings by
+// kSwing over kSwingS (quintic, rest to rest) and the tool runs into a wall put where a free
+// run's tool is at sample kWallAt, its normal against the tool's velocity there.
+using V2 = Vec<double, 2>;
+using V3 = Vec<double, 3>;
+constexpr double kSwingS = 1.5;  // s
+constexpr double kSwing = 0.8;   // rad, joint 1
+constexpr long kWallAt = 400;    // samples
+
+// Tool position in the horizontal plane (closed-form forward kinematics of the paper's SCARA,
+// independent of the chain code the reflex uses).
+V2 tool_xy(const model::ScaraPhysical& s, const V4& q) {
+  return V2(s.a1 * std::cos(q(0)) + s.a2 * std::cos(q(0) + q(1)),
+            s.a1 * std::sin(q(0)) + s.a2 * std::sin(q(0) + q(1)));
+}
+
+// The study plant behind the drives plus the wall's force at the tool (the half plane
+// n . (p - p0) >= 0 is free; inside, F = n (k depth - c n . v), never pulling), applied as
+// J^T F and held over the period like the drives' torque, as in the SimBackend test.
+struct WalledPlant {
+  static constexpr int kDof = 4;
+  explicit WalledPlant(const model::Scara<double>& m)
+      : model(m), inner(m, sim::scara_friction_table2(), 2.0, 10) {}
+  const auto& state() const { return inner.state(); }
+  void start_at(const V4& q) {
+    Plant::Plant::State st;
+    st.q = q;
+    inner.plant.set_state(st);
+  }
+  V2 force_now() const {
+    if (!wall_on) return V2::Zero();
+    const V4& q = inner.state().q;
+    Mat<double, 4, 4> j;
+    model.jacobian(q, j);
+    const V2 v = j.topRows<2>() * inner.state().qd;
+    const double depth = -normal.dot(tool_xy(physical, q) - wall_point);
+    if (depth <= 0.0) return V2::Zero();
+    return normal * std::max(0.0, stiffness * depth - damping * normal.dot(v));
+  }
+  void advance(const V4& tau, double period_s) {
+    last_force = force_now();
+    Mat<double, 4, 4> j;
+    model.jacobian(inner.state().q, j);
+    inner.advance(tau + j.topRows<2>().transpose() * last_force, period_s);
+  }
+  void hold() {
+    inner.hold();
+    last_force = force_now();
+  }
+  const model::Scara<double>& model;
+  model::ScaraPhysical physical{};
+  Plant inner;
+  bool wall_on = false;
+  V2 wall_point = V2::Zero(), normal = V2::UnitX();
+  double stiffness = 5e3, damping = 100.0;  // N/m, N.s/m
+  V2 last_force = V2::Zero();
+};
+
+using WalledCoupling = sim::can::PlantCoupling<WalledPlant>;
+using WalledPump = sim::can::EmulatorPump<Emu, WalledCoupling>;
+using WalledTransport = sim::can::PumpedTransport<Endpoint, WalledPump>;
+using WalledBackend = hal::can::CanBackend<4, double, WalledTransport, sim::can::SimClock>;
+using Geometry = fw::ChainContactGeometry<4, double, 2>;  // the arm moves in x and y
+using GeoSup = fw::DetectorSupervisor<model::Scara<double>, Geometry>;
+using BackOffLoop = fw::ControlLoop<WalledBackend, Ctl, 16, GeoSup>;
+
+Geometry make_geometry() {
+  model::Point3<double> points[4];
+  fw::scara_contact_points(model::ScaraPhysical{}, points);
+  return Geometry(model::scara_chain_description(model::ScaraPhysical{}), points);
+}
+
+struct BackOffRig {
+  explicit BackOffRig(bool with_supervisor)
+      : machine(scara_fd_machine()),
+        plant(plant_model),
+        coupling{plant, kPeriodS, sim::can::PlantClock::kSync},
+        bus(std::make_unique<Bus>()),
+        emu(std::make_unique<Emu>()),
+        geometry(make_geometry()),
+        sup(ctl_model, &geometry),
+        ctl(ctl_model) {
+    plant.start_at(start());
+    EXPECT_TRUE(bus->attach(master_ep) && bus->attach(drive_ep));
+    Emu::Config ec;
+    EXPECT_TRUE(sim::can::emulator_config_from(machine, ec));
+    Endpoint* drive_buses[] = {&drive_ep};
+    EXPECT_TRUE(emu->configure(ec, drive_buses, 1).ok());
+    coupling.publish(*emu);
+    emu->power_on();
+    transport =
+        std::make_unique<WalledTransport>(master_ep, WalledPump{&time, emu.get(), &coupling});
+    WalledTransport* transports[] = {transport.get()};
+    backend = std::make_unique<WalledBackend>(machine, transports, 1, sim::can::SimClock{&time});
+    loop = std::make_unique<BackOffLoop>(*backend, ctl, with_supervisor ? &sup : nullptr);
+    for (int i = 0; i < 4; ++i) {
+      scaling[i] = hal::can::make_scaling(machine.drives[i]);
+      position_lsb(i) =
+          sim::can::DriveScaling(sim::can::drive_config_from(machine.drives[i])).position_lsb();
+    }
+  }
+  // Twice the back-off test's bandwidth (kp = 400, kv = 40: 20 rad/s, critically damped): over
+  // CAN the torque quantum (0.13 N.m on joint 1) leaves a static deadband of about half a
+  // quantum / (kp M), 2.7 mm of tracking residual at the tool at kp = 100, 0.2 mm here. y = 40
+  // because the CST delay of sync_after_write halves the observer's sampled-data limit (y < 57
+  // for the SCARA at 1 kHz, can_backend.hpp).
+  static Ctl::Config controller_config() {
+    Ctl::Config c;
+    c.gains.kp = V4::Constant(400.0);
+    c.gains.kv = V4::Constant(40.0);
+    c.observer.y = observer::scalar_gain<4>(40.0);
+    c.observer.period_s = kPeriodS;
+    c.compensation = control::Compensation::kSharedModel;
+    return c;
+  }
+  fw::LoopError configure_and_enable(fw::ReactionKind kind, const contact::DetectorConfig<4>& dc,
+                                     double distance_m, double speed_mps) {
+    if (!sup.configure(dc).ok()) return fw::LoopError::kConfigRejected;
+    BackOffLoop::Config lc;
+    lc.reaction.kind = kind;
+    lc.reaction.back_off_distance_m = distance_m;
+    lc.reaction.back_off_speed_mps = speed_mps;
+    const fw::LoopError e = loop->configure(lc, controller_config());
+    if (e != fw::LoopError::kNone) return e;
+    emu->poll(time.now_us, coupling);
+    return loop->request_enable();
+  }
+  static V4 start() { return V4(0.0, kPi / 2, 0.05, 0.0); }
+  control::Reference<double, 4> reference() const {
+    control::Reference<double, 4> r;
+    const double u = std::min(1.0, static_cast<double>(k) * kPeriodS / kSwingS);
+    const double moving = u < 1.0 ? 1.0 : 0.0;
+    r.q = start();
+    r.q(0) += kSwing * (10 * std::pow(u, 3) - 15 * std::pow(u, 4) + 6 * std::pow(u, 5));
+    r.qd(0) = moving * kSwing * (30 * u * u - 60 * std::pow(u, 3) + 30 * std::pow(u, 4)) / kSwingS;
+    r.qdd(0) =
+        moving * kSwing * (60 * u - 180 * u * u + 120 * std::pow(u, 3)) / (kSwingS * kSwingS);
+    return r;
+  }
+  // One cycle, as Rig::cycle(). q_true_sampled: the plant's joints at the last SYNC, which the
+  // drives' TPDOs reported and this cycle's read() returns.
+  BackOffLoop::Result cycle() {
+    q_true_sampled = plant.state().q;
+    const auto r = loop->cycle(reference());
+    BackOffLoop::Record rec;
+    while (loop->telemetry().pop(rec)) {}
+    emu->poll(time.now_us, coupling);
+    time.now_us += 1000;
+    ++k;
+    return r;
+  }
+  double half_quantum(int i) const { return 0.5 / std::fabs(scaling[i].permille_per_joint_unit); }
+  double expected_at_drive(int i, double t) const {
+    const double limit = machine.drives[i].torque_limit;
+    return limit > 0.0 && std::fabs(t) > limit ? std::copysign(limit, t) : t;
+  }
+
+  const hal::can::CanMasterConfig machine;
+  const model::Scara<double> plant_model, ctl_model;
+  WalledPlant plant;
+  WalledCoupling coupling;
+  sim::can::SimTime time;
+  std::unique_ptr<Bus> bus;
+  Endpoint master_ep, drive_ep;
+  std::unique_ptr<Emu> emu;
+  std::unique_ptr<WalledTransport> transport;
+  std::unique_ptr<WalledBackend> backend;
+  Geometry geometry;
+  GeoSup sup;
+  Ctl ctl;
+  std::unique_ptr<BackOffLoop> loop;
+  hal::can::DriveScaling scaling[4];
+  V4 position_lsb = V4::Zero();
+  V4 q_true_sampled = V4::Zero();
+  long k = 0;
+};
+
+struct FreeRunOverCan {
+  contact::DetectorConfig<4> config;
+  V2 tool_at_wall = V2::Zero(), velocity_at_wall = V2::Zero();
+  V4 peak = V4::Zero();
+};
+
+// A free-motion run of the same CAN rig: the thresholds (contact = 2 max|tau_d^| + 1 N.m,
+// collision = 1.5 x contact, as in the SimBackend test) and the tool at kWallAt.
+FreeRunOverCan free_run_over_can() {
+  auto rig = std::make_unique<BackOffRig>(false);
+  FreeRunOverCan out;
+  EXPECT_EQ(
+      rig->configure_and_enable(fw::ReactionKind::kNone, contact::DetectorConfig<4>{}, 0.02, 0.1),
+      fw::LoopError::kNone);
+  for (long i = 0; i < std::lround(kSwingS / kPeriodS); ++i) {
+    if (i == kWallAt) {
+      const auto& st = rig->plant.state();
+      out.tool_at_wall = tool_xy(rig->plant.physical, st.q);
+      Mat<double, 4, 4> j;
+      rig->plant_model.jacobian(st.q, j);
+      out.velocity_at_wall = j.topRows<2>() * st.qd;
+    }
+    const auto r = rig->cycle();
+    EXPECT_EQ(r.state, fw::LoopState::kRunning) << i;
+    out.peak = out.peak.cwiseMax(r.tau_hat.cwiseAbs());
+  }
+  out.config.level[0].static_part = 2.0 * out.peak + V4::Constant(1.0);
+  out.config.level[1].static_part = 1.5 * out.config.level[0].static_part;
+  return out;
+}
+
+TEST(CanContactReaction, ReflexBackOffMovesTheToolBackByTheDistanceOverCan) {
+  constexpr double kDistance = 0.02, kSpeed = 0.1;  // m, m/s (the SimBackend test's)
+  constexpr long kHoldCycles = 1000;
+  const FreeRunOverCan free = free_run_over_can();
+  auto rig = std::make_unique<BackOffRig>(true);
+  ASSERT_EQ(
+      rig->configure_and_enable(fw::ReactionKind::kReflexBackOff, free.config, kDistance, kSpeed),
+      fw::LoopError::kNone)
+      << rig->backend->last_error().detail.c_str();
+  ASSERT_GT(free.velocity_at_wall.norm(), 0.1);
+  rig->plant.wall_on = true;
+  rig->plant.normal = -free.velocity_at_wall.normalized();
+  rig->plant.wall_point = free.tool_at_wall;
+
+  V4 q0 = V4::Zero(), q0_true = V4::Zero(), tau_at_detection = V4::Zero();
+  bool detected = false;
+  for (long i = 0; i < std::lround(kSwingS / kPeriodS) && !detected; ++i) {
+    const auto r = rig->cycle();
+    ASSERT_EQ(r.state, fw::LoopState::kRunning) << i;
+    if (rig->loop->reaction_counters().collision_onsets > 0) {
+      detected = true;
+      q0 = rig->loop->last_sample().q;
+      q0_true = rig->q_true_sampled;
+      tau_at_detection = r.tau_hat;
+      EXPECT_EQ(r.reaction, fw::ReactionKind::kReflexBackOff);
+      EXPECT_GE(i, kWallAt - 5);  // not before the wall (5 cycles: the free run's rounding)
+    }
+  }
+  ASSERT_TRUE(detected);
+  // The sample is the plant at the last SYNC, quantised to the drives' position increment.
+  for (int i = 0; i < 4; ++i)
+    EXPECT_LE(std::abs(q0(i) - q0_true(i)), 0.5 * rig->position_lsb(i) * (1 + 1e-9)) << i;
+  const auto& plan = rig->loop->back_off_plan();
+  ASSERT_EQ(plan.outcome, fw::BackOffOutcome::kPlanned)
+      << fw::to_string(plan.outcome) << " sigma_min " << plan.sigma_min;
+  EXPECT_EQ(plan.link, 1);
+  const V3 dir = plan.direction;
+  // The direction of f^: within asin(kappa |dt| / |tau|) of the wall normal, |dt| bounded by
+  // the free run's peak |tau_d^| (the argument of the SimBackend test; over CAN the peak
+  // includes the torque and position quantisation, which act the same way in contact).
+  {
+    Mat<double, 4, 4> j;
+    rig->ctl_model.jacobian(q0, j);
+    const Eigen::JacobiSVD<Mat<double, 2, 2>> svd(j.topLeftCorner<2, 2>());
+    const double kappa = svd.singularValues()(0) / svd.singularValues()(1);
+    const double ratio = kappa * free.peak.head<2>().norm() / tau_at_detection.head<2>().norm();
+    ASSERT_LT(ratio, 1.0);
+    const double angle = std::acos(std::min(1.0, dir.head<2>().dot(rig->plant.normal)));
+    std::printf("over CAN: direction of f^ %.1f deg from the wall normal (bound %.1f deg)\n",
+                angle * 180.0 / kPi, std::asin(ratio) * 180.0 / kPi);
+    EXPECT_LE(angle, std::asin(ratio));
+  }
+  const double duration = rig->loop->back_off_duration_s();
+  EXPECT_DOUBLE_EQ(duration, 15.0 / 8.0 * kDistance / kSpeed);
+
+  // The tool's true displacement along f^/|f^| from the plant at the detecting sample (q0_true)
+  // to the plant at a later sample q. Tolerance: the SimBackend test's three parts (damping of
+  // the pseudo-inverse, linearisation, tracking of the plan's end q0 + dq, here measured on the
+  // true joints), plus the offset of the plan's base q0 (a quantised sample) from the true
+  // start, through the same Jacobian-column bounds (R per revolute joint, 1 for the prismatic).
+  const model::ScaraPhysical s;
+  const double reach = s.a1 + s.a2;
+  const auto rev_norm = [&](const V4& e) {
+    return reach * (std::abs(e(0)) + std::abs(e(1)) + std::abs(e(3))) + std::abs(e(2));
+  };
+  const double l2 = plan.damping * plan.damping, s2 = plan.sigma_min * plan.sigma_min;
+  const double damping_part = l2 / (s2 + l2) * kDistance;
+  const double dq_rev = std::abs(plan.dq(0)) + std::abs(plan.dq(1)) + std::abs(plan.dq(3));
+  const double linear_part = 0.5 * reach * dq_rev * dq_rev;
+  const double base_part = rev_norm(q0 - q0_true);
+  const V2 side = V2(-dir(1), dir(0)).normalized();
+  struct Check {
+    double along, sideways, tracking, tolerance;
+  };
+  const auto check = [&](const V4& q) {
+    const V2 moved = tool_xy(rig->plant.physical, q) - tool_xy(rig->plant.physical, q0_true);
+    Check c;
+    c.along = moved.dot(dir.head<2>());  // the tool's z does not enter x, y
+    c.sideways = moved.dot(side);
+    c.tracking = rev_norm(q - (q0 + plan.dq));
+    c.tolerance = damping_part + linear_part + c.tracking + base_part;
+    return c;
+  };
+
+  // The move, then 1 s of hold at its end: every cycle's torque reaches every drive at that
+  // cycle's SYNC (within half a torque quantum, after the drive's limit). At rest at the end:
+  // over the second half of the hold the tool stays the distance along f^ within the
+  // tolerance at every sample.
+  const auto move_cycles = static_cast<long>(std::ceil(duration / kPeriodS));
+  double peak_force_after = 0.0, worst_torque_error = 0.0, worst_margin = HUGE_VAL;
+  for (long c = 0; c < move_cycles + kHoldCycles; ++c) {
+    const auto r = rig->cycle();
+    ASSERT_EQ(r.state, fw::LoopState::kRunning) << c;
+    ASSERT_EQ(r.reaction, fw::ReactionKind::kReflexBackOff) << c;
+    for (int i = 0; i < 4; ++i) {
+      const double err =
+          std::fabs(rig->emu->applied_torque(i) - rig->expected_at_drive(i, r.torque(i)));
+      worst_torque_error = std::max(worst_torque_error, err / rig->half_quantum(i));
+      EXPECT_LE(err, rig->half_quantum(i) * (1 + 1e-9)) << "cycle " << c << " joint " << i;
+    }
+    EXPECT_TRUE(rig->emu->all_operation_enabled()) << c;
+    if (c > move_cycles + kHoldCycles / 2) {
+      peak_force_after = std::max(peak_force_after, rig->plant.last_force.norm());
+      const Check k = check(rig->q_true_sampled);
+      EXPECT_LE(std::abs(k.along - kDistance), k.tolerance) << c;
+      EXPECT_LE(std::abs(k.sideways), k.tolerance) << c;
+      worst_margin = std::min(worst_margin, k.tolerance - std::abs(k.along - kDistance));
+    }
+  }
+  EXPECT_EQ(peak_force_after, 0.0) << "the tool is still in contact after the back-off";
+  EXPECT_EQ(rig->loop->reaction_counters().back_off_cycles,
+            static_cast<EventCount>(move_cycles + kHoldCycles));
+  EXPECT_EQ(rig->loop->reaction_counters().back_off_fallbacks, 0u);
+
+  const Check end = check(rig->q_true_sampled);  // the sample the last cycle read
+  std::printf(
+      "back-off over CAN: %.4f m along f^ (configured %.4f m): |error| %.2e <= %.2e (damping "
+      "%.2e, linearisation %.2e, tracking %.2e, quantised base %.2e), sideways %.2e; smallest "
+      "margin over the last 0.5 s %.2e; move %.0f ms; torque at the drives within %.3f half "
+      "quanta; max|qd| at the end %.2e rad/s\n",
+      end.along, kDistance, std::abs(end.along - kDistance), end.tolerance, damping_part,
+      linear_part, end.tracking, base_part, end.sideways, worst_margin, duration * 1e3,
+      worst_torque_error, rig->plant.state().qd.cwiseAbs().maxCoeff());
+  EXPECT_LE(std::abs(end.along - kDistance), end.tolerance);
+  // The tolerance must not hide a wrong move. What the CAN path adds to it (tracking under the
+  // torque quantum, the quantised base) stays below 0.1 d; the linearisation part is the
+  // plan's own (1.85 mm of the SimBackend test's 1.94 mm at this distance). In total below
+  // d / 2: no move, the reverse direction or twice the distance all fail the check above.
+  EXPECT_LT(end.tracking + base_part, 0.1 * kDistance);
+  EXPECT_LT(end.tolerance, 0.5 * kDistance);
+  EXPECT_LE(std::abs(end.sideways), end.tolerance);
+
+  // reset_fault() ends the reflex: zero torque and the drives off at the next SYNC.
+  ASSERT_EQ(rig->loop->reset_fault(), fw::LoopError::kNone);
+  EXPECT_EQ(rig->loop->state(), fw::LoopState::kWaitingForEnable);
+  EXPECT_EQ(rig->loop->reaction(), fw::ReactionKind::kNone);
+  rig->cycle();
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_FALSE(rig->emu->operation_enabled(i)) << i;
+    EXPECT_EQ(rig->emu->applied_torque(i), 0.0) << i;
+  }
 }
 
 }  // namespace
