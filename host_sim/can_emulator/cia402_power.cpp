@@ -33,7 +33,7 @@ bool PowerStateMachine::on_controlword(std::uint16_t cw) noexcept {
       break;
     case DriveState::kOperationEnabled:
       if ((cw & 0x82u) == 0x00u) state_ = DriveState::kSwitchOnDisabled;
-      else if ((cw & 0x86u) == 0x02u) state_ = DriveState::kQuickStopActive;
+      else if ((cw & 0x86u) == 0x02u) state_ = quick_stop();
       else if ((cw & 0x87u) == 0x06u) state_ = DriveState::kReadyToSwitchOn;
       else if ((cw & 0x8Fu) == 0x07u) state_ = DriveState::kSwitchedOn;
       break;

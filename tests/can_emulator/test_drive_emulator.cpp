@@ -349,6 +349,34 @@ TEST(DriveEmulatorPdo, CanFdFramesAndLongMappings) {
 }
 
 // ---- CiA 402 power state machine ----------------------------------------------------------------
+// 0x605A = 0 (disable drive function): the quick stop from operation enabled goes straight to
+// switch on disabled at that SYNC, zero torque, counted; enable operation then does nothing
+// (no transition 16 out of switch on disabled). The reset value 6 holds quick stop active.
+TEST(DriveEmulatorStateMachine, QuickStopOptionZeroDisablesTheDriveAtOnce) {
+  Rig rig;
+  EXPECT_EQ(rig.emu.quick_stop_option(0), 6);
+  expect_written(rig.write(kNode1, 0x6060, 0, 10, 1));
+  expect_written(rig.write(kNode1, 0x605A, 0, 0, 2));
+  EXPECT_EQ(rig.emu.quick_stop_option(0), 0);
+  rig.start_all();
+  for (const std::uint16_t cw : {0x06, 0x07, 0x0F}) {
+    rig.rpdo(kNode1, cw, 500);
+    rig.sync();
+  }
+  ASSERT_EQ(rig.emu.drive_state(0), DriveState::kOperationEnabled);
+  EXPECT_EQ(rig.emu.torque_actual_permille(0), 500);
+  rig.rpdo(kNode1, 0x02, 500);
+  rig.sync();
+  EXPECT_EQ(rig.emu.drive_state(0), DriveState::kSwitchOnDisabled);
+  EXPECT_EQ(rig.emu.applied_torque(0), 0.0);
+  EXPECT_EQ(rig.emu.torque_actual_permille(0), 0);
+  EXPECT_EQ(rig.emu.quick_stops(0), 1u);
+  rig.rpdo(kNode1, 0x0F, 500);
+  rig.sync();
+  EXPECT_EQ(rig.emu.drive_state(0), DriveState::kSwitchOnDisabled);
+  EXPECT_EQ(rig.emu.applied_torque(0), 0.0);
+}
+
 TEST(DriveEmulatorStateMachine, EnableQuickStopDisableAndTorqueOnlyWhenEnabled) {
   Rig rig;
   expect_written(rig.write(kNode1, 0x6060, 0, 10, 1));

@@ -10,6 +10,7 @@ namespace nldo::hal::can::cia402 {
 // Object indices (sub-index 0).
 inline constexpr std::uint16_t kControlword = 0x6040;            // u16
 inline constexpr std::uint16_t kStatusword = 0x6041;             // u16
+inline constexpr std::uint16_t kQuickStopOptionCode = 0x605A;    // i16
 inline constexpr std::uint16_t kModesOfOperation = 0x6060;       // i8
 inline constexpr std::uint16_t kModesOfOperationDisplay = 0x6061;  // i8
 inline constexpr std::uint16_t kPositionActual = 0x6064;         // i32, increments
@@ -20,6 +21,12 @@ inline constexpr std::uint16_t kMotorRatedTorque = 0x6076;       // u32, mN.m
 inline constexpr std::uint16_t kTorqueActual = 0x6077;           // i16, per mille
 
 inline constexpr std::int8_t kModeCyclicSynchronousTorque = 10;
+
+// Quick stop option code 0: "disable drive function". The quick stop command then removes the
+// power at once (the motor coasts) and the drive goes to switch on disabled: a stop category 0.
+// Codes 1..8 run a ramp (slow down, quick stop, current or voltage limit) and end in switch on
+// disabled (1..4) or stay in quick stop active (5..8).
+inline constexpr std::int16_t kQuickStopDisableDrive = 0;
 
 // Controlword commands (bits 0..3 and 7).
 inline constexpr std::uint16_t kCwDisableVoltage = 0x0000;

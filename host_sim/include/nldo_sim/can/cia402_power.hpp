@@ -10,14 +10,19 @@
 //   7/9/10 ready/op./switched on --disable voltage (cw & 0x82 == 0)--> switch on disabled
 //   7    ready / switched on --quick stop (cw & 0x86 == 0x02)-->       switch on disabled
 //   11   operation enabled   --quick stop-->                           quick stop active
+//   11+12 with quick stop option code 0 (0x605A): straight to switch on disabled
 //   12   quick stop active   --disable voltage-->                      switch on disabled
 //   16   quick stop active   --enable operation-->                     operation enabled
 //   13/14 any               --fault-->  fault reaction active --(next SYNC)--> fault
 //   15   fault               --rising edge of bit 7-->                 switch on disabled,
 //                                   refused (and counted) while the fault cause persists.
-// In torque mode the quick stop and the fault reaction are immediate zero torque, so quick
-// stop active is held until the controlword leaves it (quick stop option code 5/6 behaviour,
-// which is what makes transition 16 legal). Torque flows only in operation enabled.
+// In torque mode the quick stop and the fault reaction are immediate zero torque. The quick
+// stop option code (0x605A) chooses what follows: 0, "disable drive function", passes quick
+// stop active at once (transitions 11 and 12 in one step, the power stage off, the motor
+// coasting: a stop category 0); any other code holds quick stop active until the controlword
+// leaves it (the 5..8 behaviour, which is what makes transition 16 legal; codes 1..4, which
+// would end in switch on disabled after their ramp, are not told apart). The reset value is
+// kDefaultQuickStopOption (6). Torque flows only in operation enabled.
 #pragma once
 
 #include <cstdint>
@@ -30,11 +35,20 @@ class PowerStateMachine {
  public:
   using DriveState = hal::can::cia402::DriveState;
 
+  static constexpr std::int16_t kDefaultQuickStopOption = 6;
+
   void power_on() noexcept {
     state_ = DriveState::kSwitchOnDisabled;
     last_controlword_ = 0;
     cause_active_ = false;
+    quick_stop_option_ = kDefaultQuickStopOption;
   }
+
+  // 0x605A (any value is stored; only 0 is told apart, see the header comment).
+  void set_quick_stop_option(std::int16_t code) noexcept { quick_stop_option_ = code; }
+  std::int16_t quick_stop_option() const noexcept { return quick_stop_option_; }
+  // Quick stop commands acted on in operation enabled (transition 11, or 11 + 12).
+  std::uint32_t quick_stops() const noexcept { return quick_stops_; }
 
   // A new controlword value (from an RPDO or an SDO write). Returns true if the state changed.
   bool on_controlword(std::uint16_t cw) noexcept;
@@ -61,9 +75,18 @@ class PowerStateMachine {
   std::uint16_t statusword(bool internal_limit, bool warning) const noexcept;
 
  private:
+  // Transition 11, or 11 + 12 with option code 0.
+  DriveState quick_stop() noexcept {
+    ++quick_stops_;
+    return quick_stop_option_ == hal::can::cia402::kQuickStopDisableDrive ? DriveState::kSwitchOnDisabled
+                                                                          : DriveState::kQuickStopActive;
+  }
+
   DriveState state_ = DriveState::kNotReadyToSwitchOn;
   std::uint16_t last_controlword_ = 0;
   bool cause_active_ = false;
+  std::int16_t quick_stop_option_ = kDefaultQuickStopOption;
+  std::uint32_t quick_stops_ = 0;
   std::uint32_t faults_ = 0;
   std::uint32_t fault_resets_refused_ = 0;
 };

@@ -28,6 +28,9 @@
 //    torque 0x6071 limited to +-0x6072 per mille (limiting is counted and sets statusword bit 11)
 //    if the drive is in operation enabled and mode 10 (CST), else zero, (4) the TPDOs are sent
 //    (operational only), (5) a fault reaction in progress completes (-> fault).
+//  - 0x605A quick stop option code (i16, reset value 6): 0 makes the quick stop a stop
+//    category 0 (operation enabled straight to switch on disabled, no torque); any other code
+//    holds quick stop active with zero torque (cia402_power.hpp).
 //  - Heartbeat (0x1017, ms, default 0 = off) at the producer period, from the clock given to
 //    poll(), on a fixed schedule (no drift by the poll interval; beats due during a gap longer
 //    than a period are counted as missed, not sent in a burst). EMCY (0x080 + id) on every fault and on a fault reset (code 0x0000).
@@ -224,6 +227,9 @@ class DriveEmulator {
   std::uint16_t heartbeat_ms(int i) const noexcept { return drive_[i].heartbeat_ms; }
   std::uint32_t fault_resets_refused(int i) const noexcept { return drive_[i].power.fault_resets_refused(); }
   std::uint32_t faults(int i) const noexcept { return drive_[i].power.faults(); }
+  std::uint16_t controlword(int i) const noexcept { return drive_[i].controlword; }
+  std::int16_t quick_stop_option(int i) const noexcept { return drive_[i].power.quick_stop_option(); }
+  std::uint32_t quick_stops(int i) const noexcept { return drive_[i].power.quick_stops(); }
   const DriveCounters& counters(int i) const noexcept { return drive_[i].counters; }
   const BusCounters& bus_counters(int b) const noexcept { return bus_counters_[b]; }
   const DriveConfig& drive_config(int i) const noexcept { return drive_[i].cfg; }

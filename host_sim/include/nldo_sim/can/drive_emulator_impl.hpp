@@ -388,6 +388,7 @@ int DriveEmulator<N, Transport, MaxBuses>::object_size(std::uint16_t index, bool
     case c4::kControlword: writable = true; return 2;
     case c4::kTargetTorque: writable = true; return 2;
     case c4::kMaxTorque: writable = true; return 2;
+    case c4::kQuickStopOptionCode: writable = true; return 2;
     case c4::kModesOfOperation: writable = true; return 1;
     case c4::kStatusword: return 2;
     case c4::kModesOfOperationDisplay: return 1;
@@ -436,6 +437,8 @@ typename DriveEmulator<N, Transport, MaxBuses>::ObjectRead DriveEmulator<N, Tran
     case c4::kVelocityActual: return {kAbortNone, static_cast<std::uint32_t>(d.velocity_counts), 4};
     case c4::kTargetTorque: return {kAbortNone, static_cast<std::uint16_t>(d.target), 2};
     case c4::kMaxTorque: return {kAbortNone, d.max_torque, 2};
+    case c4::kQuickStopOptionCode:
+      return {kAbortNone, static_cast<std::uint16_t>(d.power.quick_stop_option()), 2};
     case c4::kMotorRatedTorque: return {kAbortNone, d.cfg.rated_torque_mnm, 4};
     case c4::kTorqueActual: return {kAbortNone, static_cast<std::uint16_t>(d.torque_actual), 2};
     default: return {kAbortNoObject};
@@ -513,6 +516,9 @@ std::uint32_t DriveEmulator<N, Transport, MaxBuses>::write_object(Drive& d, std:
       return kAbortNone;
     case c4::kTargetTorque:
       d.target = static_cast<std::int16_t>(static_cast<std::uint16_t>(v));
+      return kAbortNone;
+    case c4::kQuickStopOptionCode:
+      d.power.set_quick_stop_option(static_cast<std::int16_t>(static_cast<std::uint16_t>(v)));
       return kAbortNone;
     case c4::kMaxTorque:
       if (v > 0x7FFFu) return kAbortValueRange;
