@@ -60,6 +60,7 @@ struct FakeDriveT {
   // Injections.
   bool boots = true;            // answers reset communication with a boot-up
   bool answers_sdo = true;
+  std::int16_t quick_stop_option = 6;  // 0x605A (the master writes it at configure())
   std::uint16_t abort_index = 0;  // SDO download to this index is aborted
   std::uint32_t abort_code = 0x06090030;
   std::atomic<bool> silent{false};  // no TPDOs (atomic: the VM test sets it from another thread)
@@ -173,6 +174,8 @@ struct FakeDriveT {
     const bool tx_comm = index >= 0x1800 && index < 0x1804, tx_map = index >= 0x1A00 && index < 0x1A04;
     if (index == 0x6060 && sub == 0) {
       mode = static_cast<std::int8_t>(value);
+    } else if (index == 0x605A && sub == 0) {
+      quick_stop_option = static_cast<std::int16_t>(value);
     } else if (index == 0x1017 && sub == 0) {
       heartbeat_ms = static_cast<std::uint16_t>(value);
     } else if (rx_comm || tx_comm) {
@@ -235,7 +238,8 @@ struct FakeDriveT {
       return;
     }
     if ((cw & 0x07) == 0x02) {  // quick stop
-      if (state == DS::kOperationEnabled) state = DS::kQuickStopActive;
+      // option code 0: disable drive function, straight to switch on disabled (a stop cat. 0)
+      if (state == DS::kOperationEnabled) state = quick_stop_option == 0 ? DS::kSwitchOnDisabled : DS::kQuickStopActive;
       else if (state != DS::kQuickStopActive) state = DS::kSwitchOnDisabled;
       return;
     }

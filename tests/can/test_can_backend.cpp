@@ -328,7 +328,30 @@ TEST(CanBackendCycle, NoTorqueUnlessEnabledAndMasked) {
   f.backend->disable();
   f.cycle(s, torque_all(10, 10, 10, 1));
   EXPECT_EQ(f.rig->drive[0].latched_torque, 0);
-  EXPECT_EQ(f.rig->drive[0].state, DS::kReadyToSwitchOn);  // disable = shutdown
+  // 0x605A = 0 (the default, written at configure()): disable = quick stop, a stop category 0
+  EXPECT_EQ(f.rig->drive[0].quick_stop_option, 0);
+  EXPECT_EQ(f.rig->drive[0].latched_cw & 0x87, 0x02);
+  EXPECT_EQ(f.rig->drive[0].state, DS::kSwitchOnDisabled);
+}
+
+// A ramped quick stop (option code 2) is not a stop category 0: disable() sends shutdown, and
+// the quick stop is kept for a latched fault.
+TEST(CanBackendCycle, WithARampedQuickStopDisableIsShutdown) {
+  CanMasterConfig c = load("scara_classic_two_buses.json");
+  c.quick_stop_option_code = 2;
+  Fixture f(c);
+  f.start();
+  Backend::State s;
+  f.cycle(s, torque_all(0, 0, 0, 0));
+  f.backend->disable();
+  f.cycle(s, torque_all(0, 0, 0, 0));
+  for (int d = 0; d < 4; ++d) {
+    EXPECT_EQ(f.rig->drive[d].quick_stop_option, 2) << d;
+    EXPECT_EQ(f.rig->drive[d].latched_cw & 0x87, 0x06) << d;
+    EXPECT_EQ(f.rig->drive[d].state, DS::kReadyToSwitchOn) << d;
+  }
+  c.quick_stop_option_code = 9;
+  EXPECT_FALSE(validate(c, c.drive_count).ok());
 }
 
 TEST(CanBackendCycle, TorqueLimitAndI16SaturationAreCounted) {
@@ -842,7 +865,8 @@ TEST(CanBackendFaults, ResetFaultClearsAfterTheCauseAndNeverReenables) {
   f.rig->drive[1].fault_persists = false;
   EXPECT_EQ(f.backend->reset_fault(), HalStatus::kOk) << f.backend->last_error().detail.c_str();
   EXPECT_EQ(f.backend->fault(), CanFault::kNone);
-  EXPECT_EQ(f.rig->drive[1].state, DS::kReadyToSwitchOn);  // out of fault, power stage off
+  // Out of fault, power stage off: the disable() after the reset is the quick stop (0x605A = 0)
+  EXPECT_EQ(f.rig->drive[1].state, DS::kSwitchOnDisabled);
   EXPECT_FALSE(f.backend->enabled());
   ASSERT_EQ(f.backend->enable(), HalStatus::kOk) << f.backend->last_error().detail.c_str();
   EXPECT_EQ(f.cycle(s, torque_all(10, 1, 1, 1)), HalStatus::kOk);

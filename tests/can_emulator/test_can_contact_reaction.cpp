@@ -4,9 +4,10 @@
 // applied by the drives at that cycle's SYNC, so "the next cycle" of a drive is the SYNC after
 // the loop's decision.
 //  - stop 0: the detecting cycle's write() carries zero torque (the loop writes zero before it
-//    disables), applied at that cycle's SYNC; the next cycle's write() carries the controlword
-//    shutdown of CanBackend::disable(), and at its SYNC every drive is out of operation
-//    enabled, its power stage off.
+//    disables), applied at that cycle's SYNC; the next cycle's write() carries the CiA 402
+//    quick stop of CanBackend::disable(), and with the quick stop option code 0 the master
+//    wrote at configure() (disable drive function) every drive is in switch on disabled at its
+//    SYNC, its power stage off: no ramp of the drive's own.
 //  - stop 1: the controller's torque on the stop ramp reaches the drives at every SYNC up to
 //    stop_time (each within half a torque quantum of what the loop wrote), then zero torque at
 //    the SYNC of the cycle >= stop_time, power stage off one SYNC later.
@@ -181,13 +182,22 @@ TEST(CanContactReaction, StopCategory0ReachesTheDrivesAtTheNextSync) {
   // and the drives were still enabled (the shutdown is the next cycle's).
   for (int i = 0; i < 4; ++i) EXPECT_EQ(rig->emu->applied_torque(i), 0.0) << i;
   EXPECT_TRUE(rig->emu->all_operation_enabled());
-  // The next cycle's write carries the controlword shutdown: out of operation enabled at its SYNC.
+  // The master wrote 0x605A = 0 to every drive at configure(); none has had a quick stop yet.
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_EQ(rig->emu->quick_stop_option(i), hal::can::cia402::kQuickStopDisableDrive) << i;
+    EXPECT_EQ(rig->emu->quick_stops(i), 0u) << i;
+  }
+  // The next cycle's write carries the quick stop: at its SYNC every drive acted on it once and
+  // is in switch on disabled (power stage off, no quick stop active: no ramp).
   const auto next = rig->cycle();
   EXPECT_EQ(next.state, fw::LoopState::kFault);
   std::printf("stop 0 over CAN: detected %ld cycles after the push; drive states one cycle later:",
               detected - rig->push_k);
   for (int i = 0; i < 4; ++i) {
     std::printf(" %s;", to_string(rig->emu->drive_state(i)));
+    EXPECT_EQ(rig->emu->controlword(i), hal::can::cia402::kCwQuickStop) << i;
+    EXPECT_EQ(rig->emu->quick_stops(i), 1u) << i;
+    EXPECT_EQ(rig->emu->drive_state(i), hal::can::cia402::DriveState::kSwitchOnDisabled) << i;
     EXPECT_FALSE(rig->emu->operation_enabled(i)) << i;
     EXPECT_EQ(rig->emu->applied_torque(i), 0.0) << i;
   }

@@ -6,7 +6,8 @@
 #   file's offsets (the first measured position, not zero), and the final position within a
 #   tolerance of the target (argued below).
 # fault: exit 4, the fault named (drive 2 stopped sending TPDOs), zero torque written at the
-#   fault and at shutdown (telemetry and summary), every emulated drive in quick stop.
+#   fault and at shutdown (telemetry and summary), every emulated drive in switch on disabled
+#   (the master's quick stop with option code 0x605A = 0: a stop category 0).
 # missing: exit 6, the interface named with "no such interface".
 function(value text key var)
   string(REGEX MATCH "(^|\n)${key} ([^\n]*)" m "${text}")
@@ -132,10 +133,11 @@ expect_has("${err}" "torque zeroed and backend disabled")
 expect_has("${err}" "CAN fault: drive stopped sending TPDOs: drives[1] (node 2, joint 1)")
 value("${out}" can_fault can_fault)
 expect_eq("can_fault" "${can_fault}" "drive stopped sending TPDOs")
-# The master's fault reaction (torque 0 + quick stop to every drive) reached all four drives.
+# The master's fault reaction (torque 0 + quick stop to every drive) reached all four drives:
+# with 0x605A = 0 each went straight to switch on disabled.
 file(READ ${OUT}/fault.emulator.out emu)
 foreach(node 1 2 3 4)
-  expect_has("${emu}" "node ${node}: quick stop active")
+  expect_has("${emu}" "node ${node}: switch on disabled")
 endforeach()
 # The telemetry's last record: the loop in fault, zero torque on every joint.
 file(STRINGS ${OUT}/fault.csv rows)

@@ -275,7 +275,8 @@ struct CanRig {
     return true;
   }
   // The controlword the master sends every drive: quick stop while a backend fault is latched
-  // (CanBackend::disable()), shutdown after a loop-level fault (nothing latched in the master).
+  // (CanBackend::disable()); after a loop-level fault (nothing latched in the master) quick stop
+  // with the default quick stop option code 0, shutdown with a ramped one.
   std::string reaction() const {
     const std::uint16_t cw = backend->controlword(0);
     for (int d = 1; d < 4; ++d)

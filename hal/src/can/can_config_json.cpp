@@ -82,9 +82,11 @@ PdoMap parse_map(const json& j, const std::string& path) {
 
 void parse(const json& root, CanMasterConfig& c) {
   c = CanMasterConfig{};
-  check_keys(root, "config", {"description", "period_us", "max_bus_load", "interfaces", "drives", "pdo", "timing", "allowance", "reset_communication", "shared_rpdo", "on_error_passive"});
+  check_keys(root, "config", {"description", "period_us", "max_bus_load", "interfaces", "drives", "pdo", "timing", "allowance", "reset_communication", "shared_rpdo", "on_error_passive",
+                                 "quick_stop_option_code"});
   if (root.contains("period_us")) c.timing.period_us = static_cast<std::uint32_t>(get_int(root.at("period_us"), "period_us", 1, 100000000));
   opt_number(root, "max_bus_load", "config", c.max_bus_load);
+  opt_int(root, "quick_stop_option_code", "config", c.quick_stop_option_code, 0, 8);
   if (root.contains("reset_communication")) c.reset_communication = get_bool(root.at("reset_communication"), "reset_communication");
   if (root.contains("on_error_passive")) {
     const json& e = root.at("on_error_passive");

@@ -43,7 +43,7 @@
 //
 // What a drive (or the drive emulator) must implement for this master is listed in
 // docs/can.md: NMT reset communication / start, the boot-up heartbeat, expedited SDO of
-// 0x6076, 0x6060, 0x1017 and the PDO communication and mapping objects, the dummy objects
+// 0x6076, 0x6060, 0x605A, 0x1017 and the PDO communication and mapping objects, the dummy objects
 // 0x0005..0x0007 in a shared RPDO, SYNC-latched RPDOs and SYNC-triggered TPDOs.
 //
 // Fault handling (errors as values, every path counted in CanCounters::faults_by_code):
@@ -163,8 +163,10 @@ class CanBackend {
     }
   }
 
-  // Zero torque and controlword shutdown (quick stop while a fault is latched) from the next
-  // write() on. Any state, idempotent, no allocation, no I/O.
+  // Zero torque and controlword quick stop from the next write() on (with 0x605A = 0, the
+  // default, a stop category 0: every drive's power stage off at that write's SYNC, switch on
+  // disabled); with a ramped quick stop option, shutdown unless a fault is latched
+  // (CanMasterLink::disable()). Any state, idempotent, no allocation, no I/O.
   HalStatus disable() noexcept {
     link_.disable();
     return HalStatus::kOk;
@@ -198,7 +200,7 @@ class CanBackend {
         break;
       }
     }
-    link_.disable();  // quick stop while the fault stays latched (every failure below); shutdown once cleared
+    link_.disable();  // quick stop while the fault stays latched (every failure below)
     if (!answered) {
       for (int d = 0; d < N; ++d) {
         const CanDriveRecord& v = link_.drives[d];
@@ -224,7 +226,7 @@ class CanBackend {
     link_.fault = CanFault::kNone;
     link_.fault_drive = -1;
     link_.fault_interface = -1;
-    link_.disable();  // controlword shutdown: the fault is cleared
+    link_.disable();  // the fault is cleared: quick stop with option code 0, else shutdown
     link_.send_cycle(nullptr, link_.sync_in_write());  // as after enable(): the next read() has data
     return HalStatus::kOk;
   }

@@ -193,6 +193,10 @@ struct CanMasterConfig {
   double max_bus_load = 1.0;   // configure() refuses a worst-case cycle above this fraction of the period
   bool reset_communication = true;  // NMT reset communication at configure() (else: expect pre-operational)
   ErrorPassivePolicy on_error_passive = ErrorPassivePolicy::kFault;
+  // 0x605A written to every drive at configure(). 0 (the default): the quick stop is a stop
+  // category 0 (cia402.hpp), and disable() sends it; 1..8: the drive's own ramp, so disable()
+  // sends shutdown instead (torque off at once) and the quick stop is kept for a latched fault.
+  std::int16_t quick_stop_option_code = cia402::kQuickStopDisableDrive;
   // The sample counter before the first sample (JointState::sample_counter counts from here,
   // modulo 2^32: the loop compares it for equality only). Tests start it just before its wrap.
   std::uint32_t first_sample_counter = 0;
@@ -348,6 +352,8 @@ inline ConfigError validate(const CanMasterConfig& c, int dof) {
     return config_error("timing.heartbeat_timeout_us: must exceed the producer time (%u ms)", t.heartbeat_producer_ms);
   if (!(c.max_bus_load > 0.0 && c.max_bus_load <= 1.0)) return config_error("max_bus_load: (0, 1] (got %g)", c.max_bus_load);
   if (!(c.allowance.emcy_per_s_per_drive >= 0.0)) return config_error("allowance.emcy_per_s_per_drive: must be >= 0");
+  if (c.quick_stop_option_code < 0 || c.quick_stop_option_code > 8)
+    return config_error("quick_stop_option_code: 0..8, the CiA 402 codes (got %d)", c.quick_stop_option_code);
   for (int i = 0; i < c.interface_count; ++i) {
     ResolvedPdos r;
     const ConfigError e = resolve_pdos(c.pdos, c.interfaces[i].fd, r);

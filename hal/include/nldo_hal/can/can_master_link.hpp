@@ -127,10 +127,13 @@ class CanMasterLink {
     }
   }
 
-  // Zero torque from the next write(): controlword shutdown, quick stop while a fault is latched.
+  // Zero torque from the next write(): controlword quick stop while a fault is latched or when
+  // the drives' quick stop is a stop category 0 (quick_stop_option_code 0: power off at once,
+  // switch on disabled); else shutdown (a ramped quick stop is not a stop category 0).
   void disable() noexcept {
     enabled = false;
-    for (int d = 0; d < N; ++d) drives[d].controlword = fault != CanFault::kNone ? cia402::kCwQuickStop : cia402::kCwShutdown;
+    const bool quick = fault != CanFault::kNone || config.quick_stop_option_code == cia402::kQuickStopDisableDrive;
+    for (int d = 0; d < N; ++d) drives[d].controlword = quick ? cia402::kCwQuickStop : cia402::kCwShutdown;
   }
 
   void latch(CanFault f, int drive, int iface) noexcept {

@@ -5,7 +5,8 @@
 //   2. NMT reset communication to every drive and the wait for every boot-up heartbeat
 //      (reset_communication; else the drives are expected pre-operational);
 //   3. per drive, by SDO while pre-operational: 0x6076 (motor rated torque) read and compared
-//      with the configuration, 0x6060 = 10 (cyclic synchronous torque), the PDO mapping and
+//      with the configuration, 0x6060 = 10 (cyclic synchronous torque), 0x605A (quick stop
+//      option code, config.quick_stop_option_code), the PDO mapping and
 //      communication parameters (transmission type 1 = every SYNC, 255 = event-driven for the
 //      RPDOs with sync_before_read; unused PDOs disabled), 0x1017 heartbeat producer time;
 //   4. NMT start and the first cycle's frames (zero torque, shutdown) so read() has data.
@@ -209,6 +210,8 @@ class Cia402Setup {
       return format_error(HalStatus::kInvalidConfig, "drives[%d].rated_torque_mnm: configured %u mN.m but node %d reports %u mN.m (0x6076)",
                           d, v.cfg.rated_torque_mnm, node, rated);
     e = sdo_write(d, {cia402::kModesOfOperation, 0}, SdoValue::u8(static_cast<std::uint8_t>(cia402::kModeCyclicSynchronousTorque)));
+    if (!e.ok()) return e;
+    e = sdo_write(d, {cia402::kQuickStopOptionCode, 0}, SdoValue::u16(static_cast<std::uint16_t>(c.quick_stop_option_code)));
     if (!e.ok()) return e;
     for (const bool rx : {true, false}) {
       const int used = rx ? c.pdos.rpdo_count : c.pdos.tpdo_count;
