@@ -4,7 +4,8 @@ nldo_add_gtest(nldo_can_emulator_tests SOURCES test_drive_emulator.cpp LIBS nldo
 
 nldo_add_gtest(nldo_can_closed_loop_tests SOURCES test_can_closed_loop.cpp
                LIBS nldo::can_emulator nldo_can nldo_firmware nldo::sim LABEL integration)
-# Stop category 0 over CAN: the detecting cycle's write reaches the drives at its SYNC.
+# The contact reactions over CAN (stop 0 as a quick stop, stop 1, reflex hold, back-off): the
+# detecting cycle's write reaches the drives at its SYNC.
 nldo_add_gtest(nldo_can_contact_reaction_tests SOURCES test_can_contact_reaction.cpp
                LIBS nldo::can_emulator nldo_can nldo_firmware nldo::sim)
 
