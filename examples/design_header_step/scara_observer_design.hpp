@@ -24,8 +24,8 @@ inline constexpr double kQMin[4] = {-2.8274333882308138, -3.1415926535897931, 0.
 inline constexpr double kQMax[4] = {2.8274333882308138, 3.1415926535897931, 0.29999999999999999, 3.1415926535897931};
 inline constexpr double kQdMax[4] = {3.0, 2.0, 1.0, 6.0};
 inline constexpr double kTauMax[4] = {100.0, 50.0, 150.0, 10.0};
-inline constexpr int kFracBits = 17;  // use nldo::fixed::Q<kFracBits>
-inline constexpr double kTauHatResolution = 7.62939453125e-06;
+inline constexpr int kFracBits = 18;  // use nldo::fixed::Q<kFracBits>
+inline constexpr double kTauHatResolution = 3.814697265625e-06;
 
 inline constexpr nldo::model::ScaraPhysical kPhysical{15.0, 12.0, 3.0, 3.0, 0.31304999999999999, 0.95999999999999996, 0.050000000000000003, 0.059999999999999998, 0.5, 0.40000000000000002, 0.25, 0.20000000000000001, 9.8000000000000007};
 
