@@ -56,21 +56,28 @@ double p_norm(const MatrixXd& p, const std::vector<MatrixXd>& a) {
   return worst;
 }
 
-// CSDP: max t s.t. [[rho^2 P, A_i' P], [P A_i, P]] - t I >= 0 for every vertex (the Schur
-// complement of rho^2 P - A_i' P A_i >= 0, P > 0), I <= P <= 1e6 I, t <= 1. Strictly feasible
-// for every rho (t very negative) and bounded, which keeps CSDP's interior point well posed
-// near the boundary (a pure feasibility problem there can stall it). Variables: the upper
-// triangle of P, then t. The caller judges the returned P by what it certifies (p_norm).
-bool p_for_rho(const std::vector<MatrixXd>& a, double rho, MatrixXd& p_out) {
+// The two CSDP problems for P over the vertices A_i, on the Schur complement of
+// rho^2 P - A_i' P A_i >= 0 ([[rho^2 P, A_i' P], [P A_i, P]]) and P >= I. Variables: the upper
+// triangle of P, then one scalar.
+//   kMargin:    max t s.t. each vertex block - t I >= 0, P <= 1e6 I, t <= 1. Strictly feasible
+//               for every rho (t very negative) and bounded, which keeps CSDP's interior point
+//               well posed near the boundary (a pure feasibility problem there can stall it).
+//   kCondition: min s s.t. each vertex block >= 0, P <= s I: the best-conditioned P that
+//               certifies rho (strictly feasible for rho above the least one).
+// The caller judges the returned P by what it certifies (p_norm).
+enum class PObjective { kMargin, kCondition };
+
+bool solve_for_p(const std::vector<MatrixXd>& a, double rho, PObjective objective, MatrixXd& p_out) {
+  const bool margin = objective == PObjective::kMargin;
   const int m = static_cast<int>(a.front().rows());
   std::vector<std::pair<int, int>> var;  // (row, col), row <= col
   for (int j = 0; j < m; ++j)
     for (int i = 0; i <= j; ++i) var.push_back({i, j});
   Lmi lmi;
   lmi.nvars = static_cast<int>(var.size()) + 1;
-  const int t_var = lmi.nvars;  // 1-based
+  const int scalar_var = lmi.nvars;  // 1-based: t or s
   lmi.c = VectorXd::Zero(lmi.nvars);
-  lmi.c(t_var - 1) = -1.0;
+  lmi.c(scalar_var - 1) = margin ? -1.0 : 1.0;
   auto add_dense = [&lmi](int block, int v, const MatrixXd& f) {
     for (int j = 0; j < f.cols(); ++j)
       for (int i = 0; i <= j; ++i)
@@ -79,17 +86,23 @@ bool p_for_rho(const std::vector<MatrixXd>& a, double rho, MatrixXd& p_out) {
   std::vector<int> blocks;
   for (size_t k = 0; k < a.size(); ++k) {
     blocks.push_back(lmi.add_block(2 * m));
-    for (int i = 0; i < 2 * m; ++i) lmi.add(blocks.back(), t_var, i, i, -1.0);
+    if (margin)
+      for (int i = 0; i < 2 * m; ++i) lmi.add(blocks.back(), scalar_var, i, i, -1.0);
   }
   const int lower = lmi.add_block(m);  // P - I
-  const int upper = lmi.add_block(m);  // 1e6 I - P
+  const int upper = lmi.add_block(m);  // 1e6 I - P, or s I - P
   for (int i = 0; i < m; ++i) {
     lmi.add(lower, 0, i, i, -1.0);
-    lmi.add(upper, 0, i, i, 1e6);
+    if (margin)
+      lmi.add(upper, 0, i, i, 1e6);
+    else
+      lmi.add(upper, scalar_var, i, i, 1.0);
   }
-  const int t_cap = lmi.add_block(1);  // 1 - t
-  lmi.add(t_cap, 0, 0, 0, 1.0);
-  lmi.add(t_cap, t_var, 0, 0, -1.0);
+  if (margin) {
+    const int t_cap = lmi.add_block(1);  // 1 - t
+    lmi.add(t_cap, 0, 0, 0, 1.0);
+    lmi.add(t_cap, scalar_var, 0, 0, -1.0);
+  }
   for (size_t v = 0; v < var.size(); ++v) {
     MatrixXd e = MatrixXd::Zero(m, m);
     e(var[v].first, var[v].second) = 1.0;
@@ -114,6 +127,10 @@ bool p_for_rho(const std::vector<MatrixXd>& a, double rho, MatrixXd& p_out) {
     p_out(var[v].second, var[v].first) = solved.value().x(static_cast<int>(v));
   }
   return true;
+}
+
+bool p_for_rho(const std::vector<MatrixXd>& a, double rho, MatrixXd& p_out) {
+  return solve_for_p(a, rho, PObjective::kMargin, p_out);
 }
 
 struct Contraction {
@@ -165,56 +182,8 @@ Contraction contraction_for(double mu_min, double mu_max, double dt, bool delaye
   return least_rho({vertex(mu_min, dt, delayed), vertex(mu_max, dt, delayed)}, tol);
 }
 
-// CSDP: min s s.t. [[rho^2 P, A_i' P], [P A_i, P]] >= 0 for every vertex, I <= P <= s I: the
-// best-conditioned P that certifies rho (strictly feasible for rho above the least one).
-// Variables: the upper triangle of P, then s.
 bool p_min_condition(const std::vector<MatrixXd>& a, double rho, MatrixXd& p_out) {
-  const int m = static_cast<int>(a.front().rows());
-  std::vector<std::pair<int, int>> var;
-  for (int j = 0; j < m; ++j)
-    for (int i = 0; i <= j; ++i) var.push_back({i, j});
-  Lmi lmi;
-  lmi.nvars = static_cast<int>(var.size()) + 1;
-  const int s_var = lmi.nvars;
-  lmi.c = VectorXd::Zero(lmi.nvars);
-  lmi.c(s_var - 1) = 1.0;
-  auto add_dense = [&lmi](int block, int v, const MatrixXd& f) {
-    for (int j = 0; j < f.cols(); ++j)
-      for (int i = 0; i <= j; ++i)
-        if (f(i, j) != 0.0) lmi.add(block, v, i, j, f(i, j));
-  };
-  std::vector<int> blocks;
-  for (size_t k = 0; k < a.size(); ++k) blocks.push_back(lmi.add_block(2 * m));
-  const int lower = lmi.add_block(m);  // P - I
-  const int upper = lmi.add_block(m);  // s I - P
-  for (int i = 0; i < m; ++i) {
-    lmi.add(lower, 0, i, i, -1.0);
-    lmi.add(upper, s_var, i, i, 1.0);
-  }
-  for (size_t v = 0; v < var.size(); ++v) {
-    MatrixXd e = MatrixXd::Zero(m, m);
-    e(var[v].first, var[v].second) = 1.0;
-    e(var[v].second, var[v].first) = 1.0;
-    const int id = static_cast<int>(v) + 1;
-    for (size_t k = 0; k < a.size(); ++k) {
-      MatrixXd f = MatrixXd::Zero(2 * m, 2 * m);
-      f.topLeftCorner(m, m) = rho * rho * e;
-      f.topRightCorner(m, m) = a[k].transpose() * e;
-      f.bottomLeftCorner(m, m) = e * a[k];
-      f.bottomRightCorner(m, m) = e;
-      add_dense(blocks[k], id, f);
-    }
-    add_dense(lower, id, e);
-    add_dense(upper, id, -e);
-  }
-  const Result<LmiSolution> solved = solve_lmi(lmi);
-  if (!solved) return false;
-  p_out.resize(m, m);
-  for (size_t v = 0; v < var.size(); ++v) {
-    p_out(var[v].first, var[v].second) = solved.value().x(static_cast<int>(v));
-    p_out(var[v].second, var[v].first) = solved.value().x(static_cast<int>(v));
-  }
-  return true;
+  return solve_for_p(a, rho, PObjective::kCondition, p_out);
 }
 
 double condition_coupling(const MatrixXd& p) {
