@@ -267,9 +267,11 @@ void backend_run(const char* title, CanMasterConfig c, const char* if0, const ch
   // Let the drives catch up before they are stopped: under emulation the drive thread can lag
   // the loop by tens of SYNCs (a CI run: 40 behind after a 50 ms wait); 1 s is the stall this
   // host was measured to inflict (toolchain/vcan-vm/README.md).
+  // Then stop the drives and read what they sent while catching up: a drain before the join
+  // missed the TPDOs of a drive thread still answering its last SYNCs (a loaded host: 88 cycles).
   sleep_until(b->now_us() + 1000000);
-  drain(*b, s);
   dt->join();
+  drain(*b, s);
   const CanCounters& cc = b->can_counters();
   std::uint32_t tpdos_sent = 0;
   for (const Drive& d : dt->drive) tpdos_sent += d.tpdos_sent;

@@ -180,11 +180,12 @@ if(TARGET nldo_joint_controller_can AND TARGET nldo_can_emulator AND NLDO_VCAN_T
     target_compile_definitions(${t} PRIVATE EIGEN_NO_MALLOC)
   endforeach()
   set(vm_out ${CMAKE_CURRENT_BINARY_DIR}/vcan-out/can_vcan_vm)
-  # The drive silence starts at the emulator's SYNC period 100: ~2 s into the 6 s run.
+  # The drive silence starts at the emulator's SYNC period 100: ~2 s into the 6 s run. NICE -10,
+  # as the other 1 kHz VM runs: under a build beside it, emulation stalls held 6 of 300 cycles.
   nldo_add_vcan_test(firmware.linux_app.can_vcan_vm
     COMMAND /bin/sh ${CMAKE_CURRENT_SOURCE_DIR}/vcan_can_run.sh $<TARGET_FILE:nldo_vm_can_emulator>
             $<TARGET_FILE:nldo_vm_joint_controller_can> ${CMAKE_CURRENT_SOURCE_DIR}/backends ${vm_out}/runs 100
-    INTERFACES 1 MTU 16 SMP 2 TIMEOUT 150 OUTDIR ${vm_out} FIXTURES_SETUP firmware_can_vm_runs)
+    INTERFACES 1 MTU 16 SMP 2 TIMEOUT 150 NICE -10 OUTDIR ${vm_out} FIXTURES_SETUP firmware_can_vm_runs)
   foreach(part closed_loop fault missing)
     add_test(NAME firmware.linux_app.can_vcan_${part}_check
       COMMAND ${CMAKE_COMMAND} -DOUT=${vm_out}/runs -DPART=${part} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_can_vm.cmake)
