@@ -63,7 +63,7 @@ endif()
 
 # --- install and export: find_package(nldo CONFIG) ---------------------------------------------
 # nldo::nldo (the core), nldo::hal and nldo::firmware (header-only) in every build; with
-# NLDO_BUILD_CAN also nldo::plant (the simulated arms, header-only), nldo::can (the CAN master's
+# NLDO_BUILD_CAN also nldo::plant (the simulated arms), nldo::can (the CAN master's
 # host library) and nldo::can_emulator (the drive emulator), the components can and
 # can_emulator of the package. The Omni backend and the host tools are not installed.
 set(nldo_export_targets nldo nldo_hal nldo_firmware)

@@ -16,6 +16,7 @@ set(NLDO_CAN_EMULATOR_SOURCES
   ${CMAKE_CURRENT_LIST_DIR}/can_emulator/master_config_bridge.cpp
   ${CMAKE_CURRENT_LIST_DIR}/can_emulator/drive_emulator_loopback.cpp
   ${CMAKE_CURRENT_LIST_DIR}/can_emulator/drive_emulator_socketcan.cpp
+  ${CMAKE_CURRENT_LIST_DIR}/can_emulator/scara_study_plant.cpp
   CACHE INTERNAL "sources of nldo_can_drive_emulator (compiled into the unsanitized VM binaries too)")
 add_library(nldo_can_drive_emulator STATIC ${NLDO_CAN_EMULATOR_SOURCES})
 add_library(nldo::can_emulator ALIAS nldo_can_drive_emulator)

@@ -70,8 +70,8 @@ endfunction()
 
 # The unsanitized -O2 binaries that run in the vcan VM (tests/can_emulator, tests/firmware) share
 # these objects, each source compiled once: nldo_can's SocketCAN transport and machine JSON, and
-# the drive emulator's non-template parts. Flags as those binaries': the project's warnings,
-# EIGEN_NO_MALLOC, no sanitizers. Built only when a VM binary uses them.
+# the compiled parts of the drive emulator and of the SCARA plant. Flags as those binaries': the
+# project's warnings, EIGEN_NO_MALLOC, no sanitizers. Built only when a VM binary uses them.
 if(TARGET nldo_can)
   add_library(nldo_vm_socketcan_objects OBJECT EXCLUDE_FROM_ALL
     ${PROJECT_SOURCE_DIR}/hal/src/can/socketcan_transport.cpp)
@@ -79,7 +79,8 @@ if(TARGET nldo_can)
   add_library(nldo_vm_can_json_objects OBJECT EXCLUDE_FROM_ALL
     ${PROJECT_SOURCE_DIR}/hal/src/can/can_config_json.cpp)
   target_link_libraries(nldo_vm_can_json_objects PRIVATE nldo_hal nlohmann_json::nlohmann_json)
-  add_library(nldo_vm_can_emulator_objects OBJECT EXCLUDE_FROM_ALL ${NLDO_CAN_EMULATOR_SOURCES})
+  add_library(nldo_vm_can_emulator_objects OBJECT EXCLUDE_FROM_ALL ${NLDO_CAN_EMULATOR_SOURCES}
+              ${NLDO_PLANT_SOURCES})
   target_link_libraries(nldo_vm_can_emulator_objects PRIVATE nldo::sim nldo_hal)
   foreach(t nldo_vm_socketcan_objects nldo_vm_can_json_objects nldo_vm_can_emulator_objects)
     target_compile_options(${t} PRIVATE -O2)

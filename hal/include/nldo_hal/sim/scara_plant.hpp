@@ -4,6 +4,8 @@
 // loop tests. It remembers, for the interval it last advanced, the true disturbance
 // tau_d = friction + J^T F at the interval's start (what the study's log and Table 4 compare
 // tau_d^ with).
+// The constructor and advance() are compiled once, in hal/src/sim/scara_plant.cpp (nldo::plant):
+// the stick-slip integrator is the heaviest template a loop test would otherwise instantiate.
 #pragma once
 
 #include "nldo/core/types.hpp"
@@ -19,15 +21,10 @@ class ScaraPlant {
   using V4 = Vec<double, 4>;
   using Plant = StickSlipPlant<model::Scara<double>>;
 
-  ScaraPlant(const model::Scara<double>& m, const FrictionModel<4>& f, double payload_n, int substeps)
-      : model_(m), plant_(m, f), wrench_(scara_payload_wrench(payload_n)), substeps_(substeps) {}
+  ScaraPlant(const model::Scara<double>& m, const FrictionModel<4>& f, double payload_n, int substeps);
 
   const Plant::State& state() const { return plant_.state(); }
-  void advance(const V4& tau, double period_s) {
-    const V4 payload = payload_torque(model_, plant_.state().q, wrench_);
-    plant_.advance(tau, period_s, substeps_, [&](const V4& q) { return payload_torque(model_, q, wrench_); });
-    last_disturbance_ = plant_.interval_start_friction() + payload;
-  }
+  void advance(const V4& tau, double period_s);
   const V4& last_interval_disturbance() const { return last_disturbance_; }
   const Plant::Stats& stats() const { return plant_.stats(); }
 

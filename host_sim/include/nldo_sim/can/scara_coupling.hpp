@@ -38,18 +38,12 @@ struct ScaraStudyPlant {
   using Plant = StickSlipPlant<model::Scara<double>>;
   using Vector = Vec<double, 4>;
 
-  ScaraStudyPlant(const model::Scara<double>& m, const FrictionModel<4>& f, double payload_n, int substeps_per_period)
-      : model(m), plant(m, f), wrench(scara_payload_wrench(payload_n)), substeps(substeps_per_period) {}
+  // Compiled once, in the drive emulator's library (can_emulator/scara_study_plant.cpp).
+  ScaraStudyPlant(const model::Scara<double>& m, const FrictionModel<4>& f, double payload_n, int substeps_per_period);
 
   const Plant::State& state() const { return plant.state(); }
-  void advance(const Vector& tau, double period_s) {
-    plant.advance(tau, period_s, substeps, [&](const Vector& q) { return payload_torque(model, q, wrench); });
-  }
-  void hold() {  // brakes: at rest where it is
-    Plant::State s = plant.state();
-    s.qd.setZero();
-    plant.set_state(s);
-  }
+  void advance(const Vector& tau, double period_s);
+  void hold();  // brakes: at rest where it is
 
   const model::Scara<double>& model;
   Plant plant;
