@@ -18,6 +18,18 @@ include(GoogleTest)
 # CCACHE_SLOPPINESS=pch_defines,time_macros (and a cache hit is cheaper than the header).
 # Third-party headers only: each test file still includes what it uses, so it builds the same
 # without the precompiled header.
+# Optimisation of the test sources in the sanitized build: -Og, GCC's level for debugging,
+# while the libraries under test keep the preset's -O1. These files are dominated by template
+# instantiation (Eigen's fixed-size algebra and decompositions, once per scalar and size) and
+# run little code of their own. Measured from a clean clone: -Og cut the test files' compile
+# time by 22 % (768 -> 597 s of CPU); -Og for the libraries too saved only 18 s more and made
+# the suite run 75 s of CPU longer (the studies and the design tool run slower). The
+# precompiled header takes the same flag (GCC uses one only with the same -O options).
+set(nldo_test_optimization "")
+if(NLDO_SANITIZE)
+  set(nldo_test_optimization -Og)
+endif()
+
 set(nldo_test_pch_default ON)
 if(CMAKE_CXX_COMPILER_LAUNCHER MATCHES "ccache")
   set(nldo_test_pch_default OFF)
@@ -26,6 +38,7 @@ option(NLDO_TEST_PCH "Precompile GoogleTest and Eigen once for the test executab
 if(NLDO_TEST_PCH)
   add_library(nldo_test_pch OBJECT support/test_pch.cpp)
   target_link_libraries(nldo_test_pch PRIVATE nldo::nldo nldo_build_flags GTest::gtest)
+  target_compile_options(nldo_test_pch PRIVATE ${nldo_test_optimization})
   target_precompile_headers(nldo_test_pch PRIVATE
     <gtest/gtest.h> <Eigen/Core> <Eigen/Cholesky> <Eigen/LU> <Eigen/Eigenvalues>
     <algorithm> <array> <cmath> <cstdint> <cstdio> <cstring> <limits> <memory> <random>
@@ -53,6 +66,7 @@ function(nldo_add_gtest name)
   endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE nldo::nldo ${flags} GTest::gtest GTest::gtest_main ${ARG_LIBS})
+  target_compile_options(${name} PRIVATE ${nldo_test_optimization})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests)
   if(NLDO_TEST_PCH AND NOT ARG_NO_MALLOC_CHECK)
     target_precompile_headers(${name} REUSE_FROM nldo_test_pch)
