@@ -111,7 +111,7 @@ void at_fresh_q(const Rig& r, int count, F f) {
 
 // Y = y Mbar equalises the modes: the spread of eig(Mbar M^-1) is far below sigma2/sigma1, every
 // mode is monotone at fresh q, and the slowest is far faster than the scalar design's.
-TEST(ContactMatrixDetection, ModesNearYAndMonotone) {
+void modes_near_y_and_monotone() {
   const Rig& r = scara();
   const DetectionDesign& d = scara_matrix();
   const double dt = r.spec.period_s;
@@ -148,7 +148,7 @@ TEST(ContactMatrixDetection, ModesNearYAndMonotone) {
 // rate (a test of the 4096 samples' coverage; it fails if A(q) between them contracts less).
 // rho is no better than the spectral radius at the vertices (no P can beat it), and the least
 // rho of the bisection is no worse than the relaxed rho the thresholds use.
-TEST(ContactMatrixDetection, CertificateHoldsAtFreshConfigurations) {
+void certificate_holds_at_fresh_configurations() {
   const Rig& r = scara();
   const DetectionDesign& d = scara_matrix();
   const MatrixCertificate& c = d.certificate;
@@ -196,7 +196,7 @@ TEST(ContactMatrixDetection, CertificateOfSymmetricVerticesIsTheSpectralRadius) 
 // The criterion: the least gains whose latency bound for 3 x the threshold is within the target.
 // The momentum observer's K is exact: T K = 1 - (1 - 1/k_eff)^(1/n) on every joint, the bound is
 // the target, and 1 % less K misses it (the crossing moves past n samples).
-TEST(ContactMatrixDetection, GainsAreTheLeastWithinTheLatencyTarget) {
+void gains_are_the_least_within_the_latency_target() {
   const Rig& r = scara();
   const DetectionDesign& d = scara_matrix();
   ContactSpec c = scara_contact(ContactEstimator::kNldo);
@@ -221,7 +221,7 @@ TEST(ContactMatrixDetection, GainsAreTheLeastWithinTheLatencyTarget) {
 // G |Y| delta, G >= I on the diagonal (sum_j A^j (I - A) = I telescopes), so noise_i is at least
 // twice the direct term; and it bounds the filtered copy simulated at fresh frozen q with the
 // worst sign sequence of a joint.
-TEST(ContactMatrixDetection, NoisePartBoundsTheFrozenResponse) {
+void noise_part_bounds_the_frozen_response() {
   const Rig& r = scara();
   const DetectionDesign& d = scara_matrix();
   const ContactSpec c = scara_contact(ContactEstimator::kNldo);
@@ -242,6 +242,28 @@ TEST(ContactMatrixDetection, NoisePartBoundsTheFrozenResponse) {
     // 5 %: G is the maximum over 256 box samples, these q are others.
     for (int i = 0; i < 4; ++i) EXPECT_LE(direct(i) + copy(i), t.noise(i) * (1.0 + 0.05)) << i;
   });
+}
+
+// The claims on the SCARA's matrix detection design, one test: the design (scara_matrix()) is
+// the expensive part and is computed once per process. Each claim runs in its own function, so
+// a failed ASSERT ends only that claim, and its trace names it.
+TEST(ContactMatrixDetection, ScaraDesignClaims) {
+  {
+    SCOPED_TRACE("ModesNearYAndMonotone");
+    modes_near_y_and_monotone();
+  }
+  {
+    SCOPED_TRACE("CertificateHoldsAtFreshConfigurations");
+    certificate_holds_at_fresh_configurations();
+  }
+  {
+    SCOPED_TRACE("GainsAreTheLeastWithinTheLatencyTarget");
+    gains_are_the_least_within_the_latency_target();
+  }
+  {
+    SCOPED_TRACE("NoisePartBoundsTheFrozenResponse");
+    noise_part_bounds_the_frozen_response();
+  }
 }
 
 TEST(ContactThresholds, PartsComposeAsTheArgument) {

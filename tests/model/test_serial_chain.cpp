@@ -29,6 +29,13 @@ using nldo::test::Sampler;
 
 constexpr double kEps = std::numeric_limits<double>::epsilon();
 
+// The decompositions below run on chains of 4, 6 and 7 joints. Eigen's LLT and
+// SelfAdjointEigenSolver are the heaviest templates of this file to instantiate, so they take
+// one matrix type for every size: dynamic size in fixed storage (no heap, as EIGEN_NO_MALLOC
+// demands), the same algorithms as the fixed-size types.
+using SmallMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 8, 8>;
+using SmallVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 8, 1>;
+
 std::string sci(double v) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.3e", v);
@@ -187,9 +194,10 @@ void expect_spd(const ChainDescription<N>& desc, unsigned seed) {
     const Vec<double, N> q = s.position();
     const Eval<N> e = evaluate(chain, q, Vec<double, N>::Zero());
     ASSERT_EQ(max_abs(e.M - e.M.transpose()), 0.0);  // both triangles receive the same value
-    const Eigen::LLT<SquareMat<double, N>> llt(e.M);
+    const SmallMatrix m = e.M;
+    const Eigen::LLT<SmallMatrix> llt(m);
     ASSERT_EQ(llt.info(), Eigen::Success) << "q = " << q.transpose();
-    const Eigen::SelfAdjointEigenSolver<SquareMat<double, N>> eig(e.M);
+    const Eigen::SelfAdjointEigenSolver<SmallMatrix> eig(m);
     // The eigensolver's error is ~N eps |M|: demand a margin far above it.
     ASSERT_GT(eig.eigenvalues()(0), 1e3 * N * kEps * max_abs(e.M)) << "q = " << q.transpose();
     worst = std::min(worst, eig.eigenvalues()(0));
@@ -342,7 +350,8 @@ struct Simulation {
     const Vec<double, N> n_used = g + nonlinear_scale * (n - g);
     Vec<double, 2 * N + 1> dx;
     dx.template head<N>() = qd;
-    dx.template segment<N>(N) = M.llt().solve(tau - n_used);
+    const SmallVector rhs = tau - n_used;
+    dx.template segment<N>(N) = Eigen::LLT<SmallMatrix>(SmallMatrix(M)).solve(rhs);
     dx(2 * N) = qd.dot(u);
     return dx;
   }
