@@ -194,13 +194,23 @@ class CycleSchedule {
   int restarts_ = 0;
 };
 
-// One read drains at most CanMasterLink::kMaxRxBatches batches per interface (the rest counts as
-// rx_backlog): after the drives' lag, read until a read brings nothing new.
+// After the drives stop: read until every TPDO they sent is decoded, or until nothing new has
+// arrived for 1 s. One read drains at most CanMasterLink::kMaxRxBatches batches per interface
+// (the rest counts as rx_backlog), and a frame a drive has written can still wait in the VM
+// kernel's receive backlog when the emulated CPU is starved, so a read that brings nothing new
+// is not yet the end. A frame that never arrives still fails the loss check.
 template <class Backend, class State>
-void drain(Backend& b, State& s) {
-  for (std::uint64_t before = ~std::uint64_t{0}; before != b.can_counters().rx_frames;) {
-    before = b.can_counters().rx_frames;
+void drain(Backend& b, State& s, std::uint64_t tpdos_sent) {
+  std::uint64_t seen = b.can_counters().rx_frames;
+  std::uint64_t last_news_us = b.now_us();
+  while (b.can_counters().tpdos < tpdos_sent && b.now_us() - last_news_us < 1000000) {
     b.read(s);
+    if (b.can_counters().rx_frames != seen) {
+      seen = b.can_counters().rx_frames;
+      last_news_us = b.now_us();
+    } else {
+      sleep_until(b.now_us() + 1000);
+    }
   }
 }
 
@@ -271,10 +281,10 @@ void backend_run(const char* title, CanMasterConfig c, const char* if0, const ch
   // missed the TPDOs of a drive thread still answering its last SYNCs (a loaded host: 88 cycles).
   sleep_until(b->now_us() + 1000000);
   dt->join();
-  drain(*b, s);
-  const CanCounters& cc = b->can_counters();
   std::uint32_t tpdos_sent = 0;
   for (const Drive& d : dt->drive) tpdos_sent += d.tpdos_sent;
+  drain(*b, s, tpdos_sent);
+  const CanCounters& cc = b->can_counters();
   std::printf("  %.3f s for %d cycles (%.1f us average period, schedule restarted after %d stalls); reads ok %d, "
               "all-stale timeouts %d, other %d, stale joint-samples %d\n",
               seconds, cycles, 1e6 * seconds / cycles, schedule.restarts(), ok, timeouts, other, stale);
