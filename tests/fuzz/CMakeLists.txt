@@ -36,10 +36,10 @@ endif()
 
 # Every configuration and data parser (one target, a selector byte: fuzz_parsers.cpp says why).
 # The identification log reader is compiled in (its library would bring the studies along).
-if(TARGET nldo_can AND TARGET nldo_omni AND TARGET nldo_design_lib AND TARGET nldo_linux_app)
+if(TARGET nldo_can AND TARGET nldo_omni AND TARGET nldo_design_files AND TARGET nldo_linux_app)
   nldo_add_fuzzer(fuzz_parsers NO_MALLOC_CHECK
     SOURCES fuzz_parsers.cpp ${PROJECT_SOURCE_DIR}/host_sim/ident/log.cpp
-    LIBS nldo::can nldo_omni nldo_design_lib nldo_linux_app nlohmann_json::nlohmann_json)
+    LIBS nldo::can nldo_omni nldo_design_files nldo_linux_app nlohmann_json::nlohmann_json)
   target_include_directories(fuzz_parsers PRIVATE ${PROJECT_SOURCE_DIR}/host_sim/include)
   target_compile_definitions(fuzz_parsers PRIVATE NLDO_DESIGN_ROBOTS="${NLDO_DESIGN_ROBOTS}")
 else()
