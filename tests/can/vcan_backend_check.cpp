@@ -194,11 +194,27 @@ class CycleSchedule {
   int restarts_ = 0;
 };
 
+// Frames the guest kernel dropped from its receive backlog (netif_rx), summed over CPUs: the
+// second column of /proc/net/softnet_stat (hex). Such a drop reaches no socket counter.
+std::uint64_t backlog_drops() {
+  std::FILE* f = std::fopen("/proc/net/softnet_stat", "r");
+  if (f == nullptr) return 0;
+  std::uint64_t sum = 0;
+  unsigned long processed = 0, dropped = 0;
+  char rest[512];
+  while (std::fscanf(f, "%lx %lx", &processed, &dropped) == 2) {
+    sum += dropped;
+    if (std::fgets(rest, sizeof rest, f) == nullptr) break;
+  }
+  std::fclose(f);
+  return sum;
+}
+
 // After the drives stop: read until every TPDO they sent is decoded, or until nothing new has
 // arrived for 1 s. One read drains at most CanMasterLink::kMaxRxBatches batches per interface
-// (the rest counts as rx_backlog), and a frame a drive has written can still wait in the VM
-// kernel's receive backlog when the emulated CPU is starved, so a read that brings nothing new
-// is not yet the end. A frame that never arrives still fails the loss check.
+// (the rest counts as rx_backlog), and on a starved emulated CPU a frame a drive has written
+// can still be on its way, so a read that brings nothing new is not yet the end. A frame that
+// never arrives still fails the loss check.
 template <class Backend, class State>
 void drain(Backend& b, State& s, std::uint64_t tpdos_sent) {
   std::uint64_t seen = b.can_counters().rx_frames;
@@ -229,7 +245,12 @@ void backend_run(const char* title, CanMasterConfig c, const char* if0, const ch
   SocketCanTransport master[2];
   SocketCanTransport* tp[2] = {&master[0], &master[1]};
   bool opened = true;
-  for (int i = 0; i < c.interface_count; ++i) opened = opened && open_or_report(master[i], c.interfaces[i].name, c.interfaces[i].fd);
+  // The master's sockets get the drives' 4 MiB too: after the loop the check waits 1 s without
+  // reading while the lagging drive thread answers its queued SYNCs, hundreds of TPDOs at once,
+  // and the default ~550 frames overflowed (two runs here: 161 and 534 TPDOs lost).
+  // SO_RXQ_OVFL could not report that loss: it rides on the next frame received, and none came.
+  for (int i = 0; i < c.interface_count; ++i)
+    opened = opened && open_or_report(master[i], c.interfaces[i].name, c.interfaces[i].fd, kDriveReceiveBuffer);
   for (int d = 0; d < 4; ++d) {
     Drive& v = dt->drive[d];
     v.node = c.drives[d].node_id;
@@ -241,6 +262,7 @@ void backend_run(const char* title, CanMasterConfig c, const char* if0, const ch
     check(false, "open the master and drive sockets");
     return;
   }
+  const std::uint64_t backlog_drops_before = backlog_drops();
   dt->run();
   auto b = std::make_unique<Backend>(c, tp, c.interface_count);
   const HalStatus cs = b->configure();
@@ -293,6 +315,9 @@ void backend_run(const char* title, CanMasterConfig c, const char* if0, const ch
               cc.tx_frames, cc.rx_frames, static_cast<double>(cc.tx_frames + cc.rx_frames) / seconds, tpdos_sent, cc.tpdos,
               cc.unknown_ids, cc.wrong_length, cc.kernel_rx_dropped, to_string(b->fault()));
   check(other == 0 && b->fault() == CanFault::kNone, "no fault over the run");
+  const std::uint64_t dropped_in_backlog = backlog_drops() - backlog_drops_before;
+  std::printf("  guest kernel receive backlog: %" PRIu64 " frames dropped\n", dropped_in_backlog);
+  check(dropped_in_backlog == 0, "the guest kernel's receive backlog dropped no frame");
   check(cc.tpdos == tpdos_sent, "no TPDO lost: every TPDO the drives sent was decoded");
   if (summary_path != nullptr) {
     // What the drives saw, for the host-side decoder of the candump log.
