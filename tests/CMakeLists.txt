@@ -8,16 +8,6 @@
 #   cross        the Cortex-M cross builds, their images under QEMU, the host twins' digests
 include(GoogleTest)
 
-# Precompiled header: every test translation unit parses GoogleTest and Eigen, 1-2 s of CPU
-# each under the host-debug flags. nldo_test_pch compiles them once (about 7 s), with the flags
-# of nldo_build_flags, and every nldo_add_gtest executable with those flags reuses it. GCC
-# takes a precompiled header only when the flags and the macros it reads match, so the
-# NO_MALLOC_CHECK executables (no EIGEN_NO_MALLOC) parse the headers themselves; CMake adds
-# -Winvalid-pch, so under -Werror a mismatch fails the build instead of silently parsing.
-# Off by default under ccache, which caches such a file only with
-# CCACHE_SLOPPINESS=pch_defines,time_macros (and a cache hit is cheaper than the header).
-# Third-party headers only: each test file still includes what it uses, so it builds the same
-# without the precompiled header.
 # Optimisation of the test sources in the sanitized build: -Og, GCC's level for debugging,
 # while the libraries under test keep the preset's -O1. These files are dominated by template
 # instantiation (Eigen's fixed-size algebra and decompositions, once per scalar and size) and
@@ -30,6 +20,16 @@ if(NLDO_SANITIZE)
   set(nldo_test_optimization -Og)
 endif()
 
+# Precompiled header: every test translation unit parses GoogleTest and Eigen, 1-2 s of CPU
+# each under the host-debug flags. nldo_test_pch compiles them once (about 7 s), with the flags
+# of nldo_build_flags, and every nldo_add_gtest executable with those flags reuses it. GCC
+# takes a precompiled header only when the flags and the macros it reads match, so the
+# NO_MALLOC_CHECK executables (no EIGEN_NO_MALLOC) parse the headers themselves; CMake adds
+# -Winvalid-pch, so under -Werror a mismatch fails the build instead of silently parsing.
+# Off by default under ccache, which caches such a file only with
+# CCACHE_SLOPPINESS=pch_defines,time_macros (and a cache hit is cheaper than the header).
+# Third-party headers only: each test file still includes what it uses, so it builds the same
+# without the precompiled header.
 set(nldo_test_pch_default ON)
 if(CMAKE_CXX_COMPILER_LAUNCHER MATCHES "ccache")
   set(nldo_test_pch_default OFF)
