@@ -247,8 +247,8 @@ void backend_run(const char* title, CanMasterConfig c, const char* if0, const ch
   bool opened = true;
   // The master's sockets get the drives' 4 MiB too: after the loop the check waits 1 s without
   // reading while the lagging drive thread answers its queued SYNCs, hundreds of TPDOs at once,
-  // and the default ~550 frames overflowed (two runs here: 161 and 534 TPDOs lost).
-  // SO_RXQ_OVFL could not report that loss: it rides on the next frame received, and none came.
+  // more than the default buffer's ~550 FD frames. SO_RXQ_OVFL cannot report such a loss: the
+  // count rides on the next frame received, and none comes after it.
   for (int i = 0; i < c.interface_count; ++i)
     opened = opened && open_or_report(master[i], c.interfaces[i].name, c.interfaces[i].fd, kDriveReceiveBuffer);
   for (int d = 0; d < 4; ++d) {
