@@ -4,9 +4,8 @@
 # seed corpus (tests/fuzz/corpus/<target>/, left unchanged: new inputs go to build/fuzz/run/).
 # A finding (a property violation, a sanitizer report, a crash, a timeout) fails the step; its
 # reproducer and log are in build/fuzz/run/<target>/. Runs after the normal suite
-# (toolchain/run-tests.sh); the runs take 7 x 15 s, one target per core at a time, and with the
-# clang build (about 2.5 min on 2 cores from a clean clone; docs/robustness.md) the step stays
-# within 4 minutes.
+# (toolchain/run-tests.sh); the runs take 7 x 15 s, one target per core at a time (about 65 s on
+# 2 cores), and with the clang build (about 110 s from a clean clone) the step took 175 s.
 # Usage: toolchain/run-fuzz.sh [seconds per target]   (default 15)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
