@@ -72,10 +72,11 @@ foreach(cpu cortex-m3 cortex-m4f)
   set_tests_properties(cross.${cpu}.configure PROPERTIES
     TIMEOUT 60 FIXTURES_SETUP cross_${cpu}_configured)
 
-  # Two TUs with Eigen (~15 s each on 2 cores): the build takes both cores, so tell ctest.
+  # One core: core_link_check.cpp is nearly all of it (10-11 s of the build's 11-13 s of CPU,
+  # the negative control and the startup about 1 s), so a second slot would stand idle.
   add_test(NAME cross.${cpu}.build COMMAND ${CMAKE_COMMAND} --build ${binary_dir} --parallel 2)
   set_tests_properties(cross.${cpu}.build PROPERTIES
-    TIMEOUT 300 PROCESSORS 2
+    TIMEOUT 300
     FIXTURES_REQUIRED cross_${cpu}_configured FIXTURES_SETUP cross_${cpu}_built)
 
   add_test(NAME cross.${cpu}.no_heap
@@ -131,6 +132,8 @@ foreach(cpu cortex-m3 cortex-m4f)
             -DCMAKE_BUILD_TYPE=MinSizeRel -DNLDO_WERROR=${NLDO_WERROR})
   set_tests_properties(cross.${cpu}.firmware_configure PROPERTIES
     TIMEOUT 60 FIXTURES_SETUP cross_${cpu}_fw_configured)
+  # Two cores: about twenty translation units of 1-3.5 s each (measured 23-30 s of CPU in a
+  # 12-15 s build), so the build uses both slots it takes.
   add_test(NAME cross.${cpu}.firmware_build COMMAND ${CMAKE_COMMAND} --build ${fw_binary_dir} --parallel 2)
   set_tests_properties(cross.${cpu}.firmware_build PROPERTIES
     TIMEOUT 300 PROCESSORS 2
