@@ -41,8 +41,9 @@ if(TARGET nldo_can AND COMMAND nldo_add_vcan_test)
   set(NLDO_VCAN_CLOSED_LOOP_UNTIL_S 10 CACHE STRING "vcan closed loop: simulated seconds of the manoeuvre")
   # The closed loop in the VM, then its check on the host: can_emulator.vcan_closed_loop<suffix>
   # and can_emulator.vcan_check<suffix>, the master's cycle given to the binary.
-  # RUN_SERIAL: a real-time period in an emulated VM must not share the 2 host cores with
-  # another test (ctest -j2 in CI); the other slot waits the ~25 s.
+  # Beside one other test (ctest -j2), as the other real-time VM runs: qemu at nice -10 keeps
+  # its core, and the 2 ms period leaves ~35 % of a cycle free when the host's other core is
+  # busy (above); toolchain/vcan-vm/README.md gives the runs under load.
   function(nldo_add_vcan_closed_loop suffix cycle)
     set(out ${CMAKE_CURRENT_BINARY_DIR}/vcan-out/can_emulator.vcan_closed_loop${suffix})
     nldo_add_vcan_test(can_emulator.vcan_closed_loop${suffix}
@@ -50,7 +51,6 @@ if(TARGET nldo_can AND COMMAND nldo_add_vcan_test)
               ${NLDO_VCAN_CLOSED_LOOP_UNTIL_S} ${cycle}
       INTERFACES 1 CANDUMP candump.log TIMEOUT 150 NICE -10 OUTDIR ${out} FIXTURES_SETUP can_emulator_vcan_log${suffix})
     if(NLDO_VCAN_TESTS)
-      set_tests_properties(can_emulator.vcan_closed_loop${suffix} PROPERTIES RUN_SERIAL TRUE)
       add_test(NAME can_emulator.vcan_check${suffix} COMMAND nldo_vcan_closed_loop check ${out})
       set_tests_properties(can_emulator.vcan_check${suffix} PROPERTIES TIMEOUT 120 FIXTURES_REQUIRED can_emulator_vcan_log${suffix} LABELS vm)
     endif()
