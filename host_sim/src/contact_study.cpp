@@ -719,6 +719,7 @@ Result<StudyResult> run_arm(const ArmSpec<N>& arm, const StudyOptions& o) {
   Result<Spec> spec = load_spec(dir + "/" + arm.spec_file, robot.value());
   if (!spec) return spec.error();
   if (o.grid_points > 0) spec.value().grid_points = o.grid_points;
+  if (o.lmi_grid_points > 0) spec.value().lmi_grid_points = o.lmi_grid_points;
   spec.value().period_s = o.period_s;
   const auto models = make_models(robot.value(), false);
   const Result<Bounds> b = compute_bounds(models, spec.value().q_min, spec.value().q_max, spec.value().qd_max,
@@ -736,6 +737,7 @@ Result<StudyResult> run_arm(const ArmSpec<N>& arm, const StudyOptions& o) {
   }
   cs.noise_amplitude = VectorXd::Constant(N, o.noise_amplitude);
   cs.model_error = o.model_error;
+  if (o.m_samples > 0) cs.m_samples = o.m_samples;
   planned_bounds<N>(arm, o, spec.value(), o.free_runs + o.contact_runs, cs.disturbance_rate, cs.payload_torque);
   // The detection design (contact_thresholds.hpp): Y = y Mbar with its matrix certificate and
   // the momentum observer's K_i, both the least gains within the latency target.

@@ -40,6 +40,10 @@ std::string cli_usage() {
              "  --encoder-bits B                joint encoder counts per turn 2^B (default 20)\n"
              "  --noise A                       bounded position noise amplitude, rad (default 2e-6)\n"
              "  --grid-points G                 design-tool grid for the bounds (default: the spec's)\n"
+             "  --lmi-grid-points L             the detection design's starting LMI vertices\n"
+             "                                  (default: the spec's)\n"
+             "  --m-samples S                   q samples of the box for the detection design\n"
+             "                                  (default 4096)\n"
              "  --design-dir DIR                the design tool's robots/ and specs/ folder\n"
              "  --y-compensation Y              the compensation NLDO's Y = Y*I (default SCARA 30,\n"
              "                                  PUMA 23.2: the design tool's designs)\n"
@@ -53,7 +57,7 @@ Result<CliOptions> parse_cli(int argc, const char* const* argv) {
   const Status parsed = study::parse_study_arguments(
       argc, argv, options, {s.period_s, s.substeps, duration_unused}, {},
       {"--arm", "--runs", "--free-runs", "--contact-runs", "--seed", "--model-error", "--payload-max",
-       "--encoder-bits", "--noise", "--grid-points", "--design-dir", "--y-compensation"},
+       "--encoder-bits", "--noise", "--grid-points", "--lmi-grid-points", "--m-samples", "--design-dir", "--y-compensation"},
       [&](const std::string& name, const std::string& value) -> Status {
         double d = 0.0;
         const bool number = cli::parse_double(value, d);
@@ -95,6 +99,14 @@ Result<CliOptions> parse_cli(int argc, const char* const* argv) {
           if (!number || !(d >= 16.0 && d <= 1e7) || d != std::floor(d))
             return ToolError{"--grid-points must be a whole number in [16, 1e7]"};
           s.grid_points = static_cast<long>(d);
+        } else if (name == "--lmi-grid-points") {
+          if (!number || !(d >= 2.0 && d <= 1e5) || d != std::floor(d))
+            return ToolError{"--lmi-grid-points must be a whole number in [2, 1e5]"};
+          s.lmi_grid_points = static_cast<long>(d);
+        } else if (name == "--m-samples") {
+          if (!number || !(d >= 256.0 && d <= 1e6) || d != std::floor(d))
+            return ToolError{"--m-samples must be a whole number in [256, 1e6]"};
+          s.m_samples = static_cast<int>(d);
         } else if (name == "--y-compensation") {
           if (!number || !(d > 0.0 && d <= 1e4)) return ToolError{"--y-compensation must be in (0, 10000]"};
           s.y_compensation = d;

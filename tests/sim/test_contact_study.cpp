@@ -94,16 +94,25 @@ TEST(ContactStudyCli, NamesBadOptions) {
   const auto r = cs::parse_cli(3, bad_runs);
   ASSERT_FALSE(r);
   EXPECT_NE(r.error().message.find("--runs must be a whole number"), std::string::npos);
-  const char* good[] = {"nldo_contact_study", "--arm", "puma", "--runs", "7", "--seed", "3"};
-  const auto g = cs::parse_cli(7, good);
+  const char* few[] = {"nldo_contact_study", "--m-samples", "100"};
+  const auto m = cs::parse_cli(3, few);
+  ASSERT_FALSE(m);
+  EXPECT_NE(m.error().message.find("--m-samples must be a whole number in [256, 1e6]"), std::string::npos);
+  const char* good[] = {"nldo_contact_study", "--arm", "puma", "--runs", "7", "--seed", "3", "--m-samples", "512",
+                        "--lmi-grid-points", "16"};
+  const auto g = cs::parse_cli(11, good);
   ASSERT_TRUE(g) << g.error().message;
   EXPECT_EQ(g.value().study.free_runs, 7);
   EXPECT_EQ(g.value().study.contact_runs, 7);
   EXPECT_EQ(g.value().study.seed, 3u);
+  EXPECT_EQ(g.value().study.m_samples, 512);
+  EXPECT_EQ(g.value().study.lmi_grid_points, 16);
   ASSERT_EQ(g.value().arms.size(), 1u);
 }
 
-// A reduced PUMA study (a coarser bounds grid, few runs; the full 200 + 200 is in the docs).
+// A reduced PUMA study (a coarser bounds grid, 512 samples of the box and 16 starting LMI
+// vertices for the detection design instead of 4096 and 32, few runs; the full 200 + 200 is in
+// the docs).
 // What must hold on every run, by the derivation of the thresholds and the latency bound:
 // no free-motion run reaches its derived threshold (for either estimator), and every impact
 // whose torque reaches 3x the threshold is detected inside the design tool's bound.
@@ -114,6 +123,8 @@ TEST(ContactStudyReduced, PumaTargetsThatMustHold) {
   o.contact_runs = 2;  // one impact, one push
   o.seed = 11;
   o.grid_points = 600;
+  o.lmi_grid_points = 16;
+  o.m_samples = 512;
   const auto result = cs::run_contact_study(o);
   ASSERT_TRUE(result) << result.error().message;
   const cs::StudyResult& r = result.value();

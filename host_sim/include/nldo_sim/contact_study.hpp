@@ -77,6 +77,9 @@ struct StudyOptions {
   double threshold_scales[3] = {0.5, 1.0, 2.0};
   std::string design_dir;       // robots/ and specs/ of the design tool
   long grid_points = 0;         // 0: the spec's (a smaller grid for quick runs)
+  long lmi_grid_points = 0;     // 0: the spec's; the detection design's starting LMI vertices
+  int m_samples = 0;            // q samples of the box for the detection design and the momentum
+                                // observer's noise part; 0: the contact spec's 4096 (>= 256)
   double y_compensation = 0;    // 0: the arm's default (SCARA 30, PUMA 23.2)
   bool kdl = true;               // run KDL's estimator where possible (PUMA, built with KDL)
   std::function<void(double)> progress;
