@@ -38,3 +38,45 @@ target_compile_options(nldo_build_flags INTERFACE ${NLDO_WARNING_FLAGS} ${NLDO_S
 target_link_options(nldo_build_flags INTERFACE ${NLDO_SANITIZER_LINK_FLAGS})
 # Any Eigen heap allocation in the project's own code is an assertion failure.
 target_compile_definitions(nldo_build_flags INTERFACE EIGEN_NO_MALLOC)
+
+# nldo_host_pch([ALLOCATING] <target>...): the sanitized host code (the host test build's
+# libraries, applications and host twins) reuses a precompiled header of Eigen and the standard
+# headers, compiled once with its flags: nldo_build_flags, or with ALLOCATING nldo_warnings +
+# nldo_sanitizers (the design tool and the contact study, whose dynamic Eigen allocates; their
+# header is Eigen/Dense). Each file still includes what it uses, so it builds the same without
+# it (ccache builds, where it is off as the tests' one is). GCC takes a precompiled header only
+# when the flags and the macros it reads match; CMake adds -Winvalid-pch, so under -Werror a
+# mismatch fails the build instead of parsing silently. A target whose macros change Eigen
+# (EIGEN_DONT_VECTORIZE) or whose code model differs (POSITION_INDEPENDENT_CODE) cannot take
+# one. Measured: 0-1.1 s of CPU less per file on seven
+# of the first kind (about 0.5 s on average), about 1.2 s on seven of the design tool's.
+set(nldo_host_pch_default OFF)
+if(NLDO_SANITIZE AND NOT CMAKE_CXX_COMPILER_LAUNCHER MATCHES "ccache")
+  set(nldo_host_pch_default ON)
+endif()
+option(NLDO_HOST_PCH "Precompile Eigen once for the sanitized host libraries" ${nldo_host_pch_default})
+function(nldo_host_pch)
+  cmake_parse_arguments(ARG "ALLOCATING" "" "" ${ARGN})
+  if(NOT NLDO_HOST_PCH)
+    return()
+  endif()
+  set(common <algorithm> <array> <cmath> <cstdint> <cstdio> <cstring> <limits> <memory> <string>
+             <type_traits> <vector>)
+  if(ARG_ALLOCATING)
+    set(pch nldo_host_pch_allocating)
+    set(flags nldo_warnings nldo_sanitizers)
+    set(headers <Eigen/Dense> <sstream> ${common})
+  else()
+    set(pch nldo_host_pch)
+    set(flags nldo_build_flags)
+    set(headers <Eigen/Core> <Eigen/Cholesky> <Eigen/LU> <Eigen/Eigenvalues> ${common})
+  endif()
+  if(NOT TARGET ${pch})
+    add_library(${pch} OBJECT ${PROJECT_SOURCE_DIR}/cmake/host_pch.cpp)
+    target_link_libraries(${pch} PRIVATE nldo::nldo ${flags})
+    target_precompile_headers(${pch} PRIVATE ${headers})
+  endif()
+  foreach(t IN LISTS ARG_UNPARSED_ARGUMENTS)
+    target_precompile_headers(${t} REUSE_FROM ${pch})
+  endforeach()
+endfunction()

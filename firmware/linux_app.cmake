@@ -20,6 +20,7 @@ target_link_libraries(nldo_linux_app
 add_executable(nldo_joint_controller ${CMAKE_CURRENT_LIST_DIR}/linux/main_sim.cpp)
 # The simulated SCARA (nldo::plant, in hal/): firmware/ depends on nothing in host_sim/.
 target_link_libraries(nldo_joint_controller PRIVATE nldo_linux_app nldo::plant nldo::hal nldo_build_flags)
+nldo_host_pch(nldo_linux_app nldo_joint_controller)
 
 # CAN main: the SCARA on CiA 402 drives over SocketCAN.
 if(TARGET nldo_can)
@@ -27,6 +28,7 @@ if(TARGET nldo_can)
   target_link_libraries(nldo_linux_app_can PUBLIC nldo_linux_app nldo_can PRIVATE nlohmann_json::nlohmann_json nldo_build_flags)
   add_executable(nldo_joint_controller_can ${CMAKE_CURRENT_LIST_DIR}/linux/main_can.cpp)
   target_link_libraries(nldo_joint_controller_can PRIVATE nldo_linux_app_can nldo::hal nldo_build_flags)
+  nldo_host_pch(nldo_linux_app_can nldo_joint_controller_can)
 else()
   message(STATUS "nldo: nldo_can not built here: nldo_joint_controller_can skipped")
 endif()
@@ -37,6 +39,7 @@ if(TARGET nldo_omni)
   target_link_libraries(nldo_linux_app_omni PUBLIC nldo_linux_app nldo_omni PRIVATE nlohmann_json::nlohmann_json nldo_build_flags)
   add_executable(nldo_joint_controller_omni ${CMAKE_CURRENT_LIST_DIR}/linux/main_omni.cpp)
   target_link_libraries(nldo_joint_controller_omni PRIVATE nldo_linux_app_omni nldo::hal nldo_build_flags)
+  nldo_host_pch(nldo_linux_app_omni nldo_joint_controller_omni)
 else()
   message(STATUS "nldo: nldo_omni not built here (libraw1394-dev missing?): nldo_joint_controller_omni skipped")
 endif()

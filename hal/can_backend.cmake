@@ -13,6 +13,7 @@ target_link_libraries(nldo_can PUBLIC nldo::hal
 
 add_executable(nldo_can_busload ${CMAKE_CURRENT_SOURCE_DIR}/src/can/busload_main.cpp)
 target_link_libraries(nldo_can_busload PRIVATE nldo::can nldo_build_flags)
+nldo_host_pch(nldo_can nldo_can_busload)
 
 # Example machine descriptions (tests and the README refer to this folder).
 set(NLDO_CAN_CONFIG_DIR ${CMAKE_CURRENT_SOURCE_DIR}/src/can/configs CACHE INTERNAL "example CAN machine descriptions")

@@ -26,6 +26,7 @@ target_link_libraries(nldo_sim INTERFACE nldo_sim_scara nldo_sim_phantom)
 # The SCARA pick-and-place study of section 5 (nldo_sim/scara_study.hpp) as a CLI.
 add_executable(nldo_scara_study apps/scara_study_main.cpp)
 target_link_libraries(nldo_scara_study PRIVATE nldo_sim_scara nldo::nldo nldo_build_flags)
+nldo_host_pch(nldo_sim_study nldo_sim_scara nldo_sim_phantom nldo_scara_study)
 
 # Each further study or tool owns a small CMake fragment beside this file.
 # The design tool and the identification need host libraries (CSDP, LAPACK) that a cross

@@ -25,8 +25,10 @@ target_include_directories(nldo_can_drive_emulator PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_LIST_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(nldo_can_drive_emulator PUBLIC nldo_plant nldo_hal nldo_can PRIVATE $<BUILD_INTERFACE:nldo_build_flags>)
+nldo_host_pch(nldo_can_drive_emulator)
 
 if(TARGET nldo_sim)
   add_executable(nldo_can_emulator ${CMAKE_CURRENT_LIST_DIR}/can_emulator/main.cpp)
   target_link_libraries(nldo_can_emulator PRIVATE nldo_can_drive_emulator nldo_can nldo::sim nldo_build_flags)
+  nldo_host_pch(nldo_can_emulator)
 endif()

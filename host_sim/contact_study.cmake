@@ -14,6 +14,7 @@ target_link_libraries(nldo_sim_contact PUBLIC nldo_sim_study nldo_design_lib nld
 target_compile_definitions(nldo_sim_contact PRIVATE NLDO_CONTACT_DESIGN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/design")
 add_executable(nldo_contact_study ${CMAKE_CURRENT_SOURCE_DIR}/apps/contact_study_main.cpp)
 target_link_libraries(nldo_contact_study PRIVATE nldo_sim_contact nldo_warnings nldo_sanitizers)
+nldo_host_pch(ALLOCATING nldo_sim_contact nldo_contact_study)
 # KDL's ChainExternalWrenchEstimator as a third column (PUMA) when orocos_kdl was found;
 # without it the column is reported "absent".
 if(TARGET nldo_kdl_contact)

@@ -44,5 +44,6 @@ endif()
 
 add_executable(nldo_design ${CMAKE_CURRENT_SOURCE_DIR}/design/main.cpp)
 target_link_libraries(nldo_design PRIVATE nldo_design_lib)
+nldo_host_pch(ALLOCATING nldo_design_files nldo_design_lib nldo_design)
 set(NLDO_DESIGN_ROBOTS ${CMAKE_CURRENT_SOURCE_DIR}/design/robots CACHE INTERNAL "")
 set(NLDO_DESIGN_SPECS ${CMAKE_CURRENT_SOURCE_DIR}/design/specs CACHE INTERNAL "")

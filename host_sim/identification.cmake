@@ -6,3 +6,4 @@ add_library(nldo_ident STATIC ${CMAKE_CURRENT_SOURCE_DIR}/ident/cli.cpp ${CMAKE_
 target_link_libraries(nldo_ident PUBLIC nldo::sim PRIVATE nldo_build_flags)
 add_executable(nldo_identify ${CMAKE_CURRENT_SOURCE_DIR}/ident/identify_main.cpp)
 target_link_libraries(nldo_identify PRIVATE nldo_ident nldo::nldo nldo_build_flags)
+nldo_host_pch(nldo_ident nldo_identify)

@@ -10,3 +10,4 @@ target_link_libraries(nldo_sim_puma PUBLIC nldo_sim_study nldo_sim_puma_plant PR
 target_link_libraries(nldo_sim INTERFACE nldo_sim_puma)
 add_executable(nldo_puma_study ${CMAKE_CURRENT_SOURCE_DIR}/apps/puma_study_main.cpp)
 target_link_libraries(nldo_puma_study PRIVATE nldo_sim_puma nldo::nldo nldo_build_flags)
+nldo_host_pch(nldo_sim_puma_plant nldo_sim_puma nldo_puma_study)

@@ -101,6 +101,7 @@ endforeach()
 # the Cortex-M3 and Cortex-M4F images under QEMU.
 add_executable(nldo_core_link_check_host core_link_check.cpp host_shim.cpp)
 target_link_libraries(nldo_core_link_check_host PRIVATE nldo::nldo nldo_build_flags)
+nldo_host_pch(nldo_core_link_check_host)
 add_test(NAME cross.bit_exact_host_vs_cortex_m
   COMMAND ${CMAKE_COMMAND} -DHOST=$<TARGET_FILE:nldo_core_link_check_host> -DQEMU=${NLDO_QEMU_SYSTEM_ARM}
           "-DIMAGES=mps2-an385=${CMAKE_CURRENT_BINARY_DIR}/cortex-m3/core_link_check.elf;mps2-an386=${CMAKE_CURRENT_BINARY_DIR}/cortex-m4f/core_link_check.elf"
@@ -160,6 +161,8 @@ foreach(app IN LISTS fw_apps)
     # last bits (measured: digest 0x5e4e800d vs 0x6010756f). The 4x4 SCARA products are not
     # reordered. Scalar Eigen on the host reproduces the target bit for bit.
     target_compile_definitions(nldo_fw_host_${app} PRIVATE EIGEN_DONT_VECTORIZE)
+  else()
+    nldo_host_pch(nldo_fw_host_${app})  # not with EIGEN_DONT_VECTORIZE: it changes Eigen
   endif()
   add_test(NAME cross.firmware_bit_exact_${app}
     COMMAND ${CMAKE_COMMAND} -DHOST=$<TARGET_FILE:nldo_fw_host_${app}> -DQEMU=${NLDO_QEMU_SYSTEM_ARM}
