@@ -48,8 +48,8 @@ target_compile_definitions(nldo_build_flags INTERFACE EIGEN_NO_MALLOC)
 # when the flags and the macros it reads match; CMake adds -Winvalid-pch, so under -Werror a
 # mismatch fails the build instead of parsing silently. A target whose macros change Eigen
 # (EIGEN_DONT_VECTORIZE) or whose code model differs (POSITION_INDEPENDENT_CODE) cannot take
-# one. Measured: 0-1.1 s of CPU less per file on seven
-# of the first kind (about 0.5 s on average), about 1.2 s on seven of the design tool's.
+# one. Measured: 0-1.1 s of CPU less per file on seven of the first kind (about 0.5 s on
+# average), about 1.2 s on seven of the design tool's.
 set(nldo_host_pch_default OFF)
 if(NLDO_SANITIZE AND NOT CMAKE_CXX_COMPILER_LAUNCHER MATCHES "ccache")
   set(nldo_host_pch_default ON)

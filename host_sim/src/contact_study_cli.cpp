@@ -2,6 +2,7 @@
 #include <cmath>
 #include <cstdio>
 #include <string>
+#include <type_traits>
 
 #include "nldo_sim/contact_study.hpp"
 #include "nldo_sim/study_cli.hpp"
@@ -57,16 +58,19 @@ Result<CliOptions> parse_cli(int argc, const char* const* argv) {
   const Status parsed = study::parse_study_arguments(
       argc, argv, options, {s.period_s, s.substeps, duration_unused}, {},
       {"--arm", "--runs", "--free-runs", "--contact-runs", "--seed", "--model-error", "--payload-max",
-       "--encoder-bits", "--noise", "--grid-points", "--lmi-grid-points", "--m-samples", "--design-dir", "--y-compensation"},
+       "--encoder-bits", "--noise", "--grid-points", "--lmi-grid-points", "--m-samples", "--design-dir",
+       "--y-compensation"},
       [&](const std::string& name, const std::string& value) -> Status {
         double d = 0.0;
         const bool number = cli::parse_double(value, d);
-        auto count = [&](int& out) -> Status {
-          if (!number || !(d >= 0.0 && d <= 1e6) || d != std::floor(d))
-            return ToolError{name + " must be a whole number in [0, 1000000]"};
-          out = static_cast<int>(d);
+        // A whole number in [lo, hi] into out (an int or a long), or the option's error.
+        auto whole = [&](auto& out, double lo, double hi, const char* range) -> Status {
+          if (!number || !(d >= lo && d <= hi) || d != std::floor(d))
+            return ToolError{name + " must be a whole number in " + range};
+          out = static_cast<std::remove_reference_t<decltype(out)>>(d);
           return {};
         };
+        auto count = [&](int& out) { return whole(out, 0.0, 1e6, "[0, 1000000]"); };
         if (name == "--arm") {
           if (value == "all") options.arms = {Arm::kScara, Arm::kPuma};
           else if (value == "scara") options.arms = {Arm::kScara};
@@ -96,17 +100,11 @@ Result<CliOptions> parse_cli(int argc, const char* const* argv) {
           if (!number || !(d >= 0.0 && d <= 1e-2)) return ToolError{"--noise must be in [0, 0.01] rad"};
           s.noise_amplitude = d;
         } else if (name == "--grid-points") {
-          if (!number || !(d >= 16.0 && d <= 1e7) || d != std::floor(d))
-            return ToolError{"--grid-points must be a whole number in [16, 1e7]"};
-          s.grid_points = static_cast<long>(d);
+          return whole(s.grid_points, 16.0, 1e7, "[16, 1e7]");
         } else if (name == "--lmi-grid-points") {
-          if (!number || !(d >= 2.0 && d <= 1e5) || d != std::floor(d))
-            return ToolError{"--lmi-grid-points must be a whole number in [2, 1e5]"};
-          s.lmi_grid_points = static_cast<long>(d);
+          return whole(s.lmi_grid_points, 2.0, 1e5, "[2, 1e5]");
         } else if (name == "--m-samples") {
-          if (!number || !(d >= 256.0 && d <= 1e6) || d != std::floor(d))
-            return ToolError{"--m-samples must be a whole number in [256, 1e6]"};
-          s.m_samples = static_cast<int>(d);
+          return whole(s.m_samples, 256.0, 1e6, "[256, 1e6]");
         } else if (name == "--y-compensation") {
           if (!number || !(d > 0.0 && d <= 1e4)) return ToolError{"--y-compensation must be in (0, 10000]"};
           s.y_compensation = d;
