@@ -20,6 +20,10 @@ set(NLDO_SANITIZER_LINK_FLAGS "")
 #   vptr       the core has no RTTI and no polymorphic types.
 # What matters for fixed point stays on: signed overflow, shifts, division by zero, float-cast
 # overflow, bounds, bool/enum loads, pointer overflow, object size, unreachable/return.
+# The host-debug preset builds all code under them at -Og (CMakePresets.json): on Eigen's
+# templates the instrumented code is what -O1 spends its time on (the PUMA study 44 -> 27 s of
+# CPU), while the run time it buys is small (CONTRIBUTING.md#build-and-test-time). The
+# results do not depend on the level: -ffp-contract=off, and no flag that reorders arithmetic.
 if(NLDO_SANITIZE)
   set(NLDO_SANITIZER_COMPILE_FLAGS -fsanitize=address,undefined -fno-sanitize=alignment,null,vptr
                                    -fno-sanitize-recover=undefined -fno-omit-frame-pointer)

@@ -8,18 +8,6 @@
 #   cross        the Cortex-M cross builds, their images under QEMU, the host twins' digests
 include(GoogleTest)
 
-# Optimisation of the test sources in the sanitized build: -Og, GCC's level for debugging,
-# while the libraries under test keep the preset's -O1. These files are dominated by template
-# instantiation (Eigen's fixed-size algebra and decompositions, once per scalar and size) and
-# run little code of their own. Measured from a clean clone: -Og cut the test files' compile
-# time by 22 % (768 -> 597 s of CPU); -Og for the libraries too saved only 18 s more and made
-# the suite run 75 s of CPU longer (the studies and the design tool run slower). The
-# precompiled header takes the same flag (GCC uses one only with the same -O options).
-set(nldo_test_optimization "")
-if(NLDO_SANITIZE)
-  set(nldo_test_optimization -Og)
-endif()
-
 # Precompiled header: every test translation unit parses GoogleTest and Eigen, 1-2 s of CPU
 # each under the host-debug flags. nldo_test_pch compiles them once (about 7 s), with the flags
 # of nldo_build_flags, and every nldo_add_gtest executable with those flags reuses it. GCC
@@ -38,7 +26,6 @@ option(NLDO_TEST_PCH "Precompile GoogleTest and Eigen once for the test executab
 if(NLDO_TEST_PCH)
   add_library(nldo_test_pch OBJECT support/test_pch.cpp)
   target_link_libraries(nldo_test_pch PRIVATE nldo::nldo nldo_build_flags GTest::gtest)
-  target_compile_options(nldo_test_pch PRIVATE ${nldo_test_optimization})
   target_precompile_headers(nldo_test_pch PRIVATE
     <gtest/gtest.h> <Eigen/Core> <Eigen/Cholesky> <Eigen/LU> <Eigen/Eigenvalues>
     <algorithm> <array> <cmath> <cstdint> <cstdio> <cstring> <limits> <memory> <random>
@@ -66,7 +53,6 @@ function(nldo_add_gtest name)
   endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE nldo::nldo ${flags} GTest::gtest GTest::gtest_main ${ARG_LIBS})
-  target_compile_options(${name} PRIVATE ${nldo_test_optimization})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests)
   if(NLDO_TEST_PCH AND NOT ARG_NO_MALLOC_CHECK)
     target_precompile_headers(${name} REUSE_FROM nldo_test_pch)

@@ -8,7 +8,6 @@ endif()
 function(nldo_design_test name label)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE nldo_design_lib GTest::gtest GTest::gtest_main)
-  target_compile_options(${name} PRIVATE ${nldo_test_optimization})
   target_compile_definitions(${name} PRIVATE
     NLDO_DESIGN_ROBOTS="${NLDO_DESIGN_ROBOTS}" NLDO_DESIGN_SPECS="${NLDO_DESIGN_SPECS}"
     NLDO_DESIGN_EXE="$<TARGET_FILE:nldo_design>" NLDO_DESIGN_TEST_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

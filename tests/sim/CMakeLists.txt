@@ -14,6 +14,5 @@ if(TARGET nldo_sim_contact)
   add_executable(nldo_contact_study_tests test_contact_study.cpp)
   target_link_libraries(nldo_contact_study_tests PRIVATE nldo_sim_contact GTest::gtest GTest::gtest_main
                         nldo_warnings nldo_sanitizers)
-  target_compile_options(nldo_contact_study_tests PRIVATE ${nldo_test_optimization})
   gtest_discover_tests(nldo_contact_study_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120 LABELS integration)
 endif()
