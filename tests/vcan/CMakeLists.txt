@@ -76,11 +76,13 @@ add_test(NAME vcan.runner_exit_code_and_env
 # Codes above 127 do not fit the debug-exit byte: run.sh takes the exact one from the status file.
 add_test(NAME vcan.runner_exit_code_200
   COMMAND ${expect} --exit 200 -- ${run} --outdir ${out}/runner_200 -- sh -c "exit 200")
-# The limit counts from qemu's start: the job must have started (the ready line; 2-3 s after the
-# boot on a quiet host, up to 6 s at load 2-3) and then been stopped.
+# The limit counts from qemu's start: the job must have started (the ready line) and then been
+# stopped. Boot to the job takes 2-3 s on a quiet host; at niceness 0 beside ctest -j2's unit
+# tests and another VM test (load ~4) it took over 10 s, so qemu runs at nice -10, as the
+# real-time VM tests do, and keeps its core whatever runs beside it.
 add_test(NAME vcan.runner_timeout
   COMMAND ${expect} --exit 124 --stderr-has "TIMEOUT" --stdout-has "nldo-vm: ready"
-          -- ${run} --timeout 10 --outdir ${out}/runner_timeout -- sleep 600)
+          -- ${run} --timeout 10 --nice -10 --outdir ${out}/runner_timeout -- sleep 600)
 # A kernel panic (sysrq crash) is a distinct VM failure (125), never a pass.
 add_test(NAME vcan.runner_kernel_panic
   COMMAND ${expect} --exit 125 --stderr-has "KERNEL PANIC"
