@@ -26,10 +26,7 @@ option(NLDO_TEST_PCH "Precompile GoogleTest and Eigen once for the test executab
 if(NLDO_TEST_PCH)
   add_library(nldo_test_pch OBJECT support/test_pch.cpp)
   target_link_libraries(nldo_test_pch PRIVATE nldo::nldo nldo_build_flags GTest::gtest)
-  target_precompile_headers(nldo_test_pch PRIVATE
-    <gtest/gtest.h> <Eigen/Core> <Eigen/Cholesky> <Eigen/LU> <Eigen/Eigenvalues>
-    <algorithm> <array> <cmath> <cstdint> <cstdio> <cstring> <limits> <memory> <random>
-    <string> <type_traits> <vector>)
+  target_precompile_headers(nldo_test_pch PRIVATE <gtest/gtest.h> ${NLDO_PCH_HEADERS})
 endif()
 
 # nldo_add_gtest(<name> SOURCES <files...> [LIBS <targets...>] [LABEL <label>] [NO_MALLOC_CHECK]
